@@ -1,0 +1,1 @@
+"""MuJoCo simulation backend, models and GelSight simulation."""
