@@ -1,0 +1,267 @@
+"""The cable (DLO) as a MuJoCo 4 flex rod, its initial shape, and polyline geometry.
+
+The cable is a ``<flexcomp type="direct" dim="1">`` discrete elastic rod (bending and
+torsion from ``<elasticity young poisson>``, stretching prevented by ``<edge
+equality="true">``). Its first edge is clamped (``<pin id="0 1"/>``) to a static body at
+the clamp pose. The rest shape is the initial shape, so a "random" cable keeps its curves
+(like a real cable's set) while a "straight" one is straight at rest.
+
+Contact: the cable has contact priority 1, so *its* friction (the preset's) and the
+solref/solimp below apply to all of its contacts (gel pads, table, fixtures with lower
+priority). Values tuned with the V-drag test (tests/sim/test_cable.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from routing.errors import ConfigError
+from routing.scene import CableConfig, ClampConfig, SceneConfig, TableConfig
+
+#: Contact parameters of every cable contact (the cable has the highest priority but fixtures).
+CABLE_SOLREF: tuple[float, float] = (0.004, 1.0)
+CABLE_SOLIMP: tuple[float, float, float] = (0.99, 0.998, 0.0005)
+CABLE_CONDIM = 3
+CABLE_PRIORITY = 1
+#: Stretch constraint of the rod's edges (timeconst s, damping ratio).
+EDGE_SOLREF: tuple[float, float] = (0.004, 1.0)
+#: Clearance (m) between the cable's surface and the table in the initial pose.
+INITIAL_CLEARANCE_M = 2e-4
+#: Length (m) at the clamped end that stays straight in the random shape.
+STRAIGHT_LEAD_M = 0.06
+
+
+def _fmt(values) -> str:
+    return " ".join(f"{float(v):.6g}" for v in np.ravel(values))
+
+
+def cable_height_w(scene: SceneConfig) -> float:
+    """Height (m, W) of the cable axis lying on the table."""
+    return scene.table.top_z_m + scene.cable.material.radius_m + INITIAL_CLEARANCE_M
+
+
+def _curve_xy(cable: CableConfig, clamp: ClampConfig, rng: np.random.Generator | None,
+              scale: float = 1.0) -> np.ndarray:
+    n = cable.n_vertices
+    s = np.linspace(0.0, cable.length_m, n)
+    heading = np.full(n, clamp.yaw_rad)
+    if rng is not None:
+        # curvature = ramp(s) * sum of three sinusoids in s, scaled to a random peak
+        k = np.arange(1, 4)
+        amp = rng.normal(size=3) / k
+        phase = rng.uniform(0, 2 * np.pi, size=3)
+        fine = np.linspace(0.0, cable.length_m, 20 * n)
+        ramp = np.clip((fine - STRAIGHT_LEAD_M) / STRAIGHT_LEAD_M, 0.0, 1.0)
+        kappa = ramp * (amp[None, :] * np.sin(2 * np.pi * k[None, :] * fine[:, None]
+                                               / cable.length_m + phase[None, :])).sum(1)
+        peak = np.abs(kappa).max()
+        if peak > 0:
+            kappa *= scale * rng.uniform(0.5, 1.0) * cable.max_curvature_1_m / peak
+        theta_fine = clamp.yaw_rad + np.concatenate(
+            [[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * np.diff(fine))])
+        heading = np.interp(s, fine, theta_fine)
+    # integrate positions with midpoint headings so that every edge has the same length
+    seg = cable.length_m / (n - 1)
+    mid = 0.5 * (heading[1:] + heading[:-1])
+    mid[0] = clamp.yaw_rad  # the clamped first edge points along the clamp yaw
+    xy = np.zeros((n, 2))
+    xy[1:, 0] = np.cumsum(seg * np.cos(mid))
+    xy[1:, 1] = np.cumsum(seg * np.sin(mid))
+    return xy + np.asarray(clamp.position_m)
+
+
+def _self_clearance_ok(xy: np.ndarray, min_dist: float) -> bool:
+    d = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)
+    n = len(xy)
+    idx = np.arange(n)
+    far = np.abs(idx[:, None] - idx[None, :]) > 3
+    return bool((d[far] > min_dist).all()) if far.any() else True
+
+
+def _on_table(xy: np.ndarray, table: TableConfig) -> bool:
+    return all(table.contains(float(x), float(y)) for x, y in xy)
+
+
+def cable_points_w(scene: SceneConfig) -> np.ndarray:
+    """Initial (N, 3) vertex positions in W (m), from the clamped end.
+
+    "random" draws a smooth planar curve from ``scene.cable.seed``; it retries (smaller
+    curvature, new draws) until the curve is on the table and does not cross itself.
+    """
+    cable, clamp = scene.cable, scene.clamp
+    z = cable_height_w(scene)
+    if cable.shape == "straight":
+        xy = _curve_xy(cable, clamp, None)
+    else:
+        rng = np.random.default_rng(cable.seed)
+        min_dist = max(3.0 * cable.material.diameter_m, 0.02)
+        for attempt in range(60):
+            scale = 0.8 ** (attempt // 10)
+            xy = _curve_xy(cable, clamp, rng, scale)
+            if _on_table(xy, scene.table) and _self_clearance_ok(xy, min_dist):
+                break
+        else:
+            (x0, x1), (y0, y1) = scene.table.x_range(), scene.table.y_range()
+            raise ConfigError(
+                f"scene.cable.shape: no random {cable.length_m:g} m curve from the clamp at "
+                f"({clamp.position_m[0]:g}, {clamp.position_m[1]:g}) fits on the table "
+                f"(x in {x0:g} .. {x1:g}, y in {y0:g} .. {y1:g} m) after 60 draws of seed "
+                f"{cable.seed}; valid: move the clamp, shorten the cable or use 'straight'")
+    if not _on_table(xy, scene.table):
+        raise ConfigError("scene.cable.length_m: the cable leaves the table; valid: a length and "
+                          "clamp pose that keep it on the table")
+    return np.column_stack([xy, np.full(len(xy), z)])
+
+
+def cable_xml(scene: SceneConfig, name: str = "cable", extra: str = "") -> str:
+    """MJCF ``<body>`` (static, at the clamp) holding the cable flexcomp, as a string.
+
+    Vertex i of the flex is the i-th point of :func:`cable_points_w`; vertices 0 and 1 are
+    pinned to the body ``{name}_clamp``. ``extra`` is MJCF put inside that body.
+    """
+    mat = scene.cable.material
+    pts_w = cable_points_w(scene)
+    origin = pts_w[0].copy()
+    c, s = math.cos(scene.clamp.yaw_rad), math.sin(scene.clamp.yaw_rad)
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    pts_b = (pts_w - origin) @ rot  # rows: R^T (p - o)
+    n = len(pts_b)
+    elements = _fmt(np.column_stack([np.arange(n - 1), np.arange(1, n)]).astype(int))
+    mass = mat.linear_density_kg_m * scene.cable.length_m
+    quat = (math.cos(0.5 * scene.clamp.yaw_rad), 0.0, 0.0, math.sin(0.5 * scene.clamp.yaw_rad))
+    rgba = {"usb": ".15 .15 .15 1", "power": ".05 .05 .05 1", "rope": ".85 .75 .55 1",
+            "wire": ".8 .2 .1 1", "tube": ".7 .85 .9 1"}.get(mat.name, ".3 .3 .6 1")
+    return f"""
+    <body name="{name}_clamp" pos="{_fmt(origin)}" quat="{_fmt(quat)}">
+      {extra}
+      <flexcomp name="{name}" type="direct" dim="1" radius="{mat.radius_m:.6g}" mass="{mass:.6g}"
+                rgba="{rgba}" point="{_fmt(pts_b)}" element="{elements}">
+        <elasticity young="{mat.young_pa:.6g}" poisson="{mat.poisson:.6g}" damping="{mat.damping_s:.6g}"/>
+        <edge equality="true" solref="{_fmt(EDGE_SOLREF)}"/>
+        <contact condim="{CABLE_CONDIM}" friction="{mat.friction:.6g} 0.005 0.0001"
+                 solref="{_fmt(CABLE_SOLREF)}" solimp="{_fmt(CABLE_SOLIMP)}"
+                 priority="{CABLE_PRIORITY}" selfcollide="none"/>
+        <pin id="0 1"/>
+      </flexcomp>
+    </body>"""
+
+
+# --------------------------------------------------------------------------- polyline geometry
+
+def arc_lengths(points: np.ndarray) -> np.ndarray:
+    """Cumulative arc length (N,) of a (N, 3) polyline from its first point, m."""
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(seg)])
+
+
+def closest_point(points: np.ndarray, query: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Closest point of a (N, 3) polyline to ``query`` (3,).
+
+    Returns (point (3,), arc length from the first vertex (m), distance (m)).
+    """
+    a, b = points[:-1], points[1:]
+    ab = b - a
+    denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18)
+    t = np.clip(np.einsum("ij,ij->i", query - a, ab) / denom, 0.0, 1.0)
+    q = a + t[:, None] * ab
+    dist = np.linalg.norm(q - query, axis=1)
+    i = int(np.argmin(dist))
+    s = arc_lengths(points)
+    return q[i], float(s[i] + t[i] * math.sqrt(denom[i])), float(dist[i])
+
+
+# --------------------------------------------------------------------------- V-pad test rig
+
+#: GelSight Mini gel area (m): 14.3 mm along the sensor x axis, 18.6 mm along y.
+GEL_SIZE_M: tuple[float, float] = (0.0143, 0.0186)
+
+
+def v_pads_frames(center_w: np.ndarray, opening_rad: float, radius_m: float,
+                  axis_yaw_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Poses (4x4, W) of two gel pad frames forming a V that holds a cable of ``radius_m``
+    whose axis passes through ``center_w`` (3,) along yaw ``axis_yaw_rad``.
+
+    Pad frames follow the sensor convention: z is the gel normal pointing out of the gel
+    (towards the cable), y runs along the finger (up the V), x along the cable. The two
+    gel planes meet below the cable at the V's apex; ``opening_rad`` is the angle between
+    them. Each gel centre is placed so that the cable touches both planes.
+    """
+    half = 0.5 * opening_rad
+    s, c = math.sin(half), math.cos(half)
+    cy, sy = math.cos(axis_yaw_rad), math.sin(axis_yaw_rad)
+    lateral = np.array([-sy, cy, 0.0])
+    up = np.array([0.0, 0.0, 1.0])
+    apex = np.asarray(center_w, float) - up * (radius_m / s)
+    poses = []
+    for sign in (1.0, -1.0):
+        z = sign * c * lateral + s * up
+        y = -sign * s * lateral + c * up
+        x = np.cross(y, z)
+        pose = np.eye(4)
+        pose[:3, :3] = np.column_stack([x, y, z])
+        # cable axis touches the plane at height radius/s above the apex: put the gel centre
+        # 40 % of the gel length above the apex so the cable lies inside the footprint
+        pose[:3, 3] = apex + y * (0.4 * GEL_SIZE_M[1])
+        poses.append(pose)
+    return poses[0], poses[1]
+
+
+def v_pads_xml(poses: tuple[np.ndarray, np.ndarray], thickness_m: float = 0.003) -> str:
+    """Two mocap bodies ``pad0``/``pad1`` with a gel box and a site at the gel surface."""
+    out = []
+    for i, pose in enumerate(poses):
+        q = np.zeros(4)
+        _mat2quat(pose[:3, :3], q)
+        out.append(
+            f'<body name="pad{i}" mocap="true" pos="{_fmt(pose[:3, 3])}" quat="{_fmt(q)}">'
+            f'<geom name="pad{i}_gel" type="box" condim="3" friction="1.0 0.005 0.0001" '
+            f'size="{_fmt([0.5 * GEL_SIZE_M[0], 0.5 * GEL_SIZE_M[1], 0.5 * thickness_m])}" '
+            f'pos="0 0 {-0.5 * thickness_m:.6g}" rgba=".85 .85 .9 .7"/>'
+            f'<site name="pad{i}_surface" size="0.001"/></body>')
+    return "\n    ".join(out)
+
+
+def _mat2quat(rot: np.ndarray, out: np.ndarray) -> None:
+    # Shepperd's method, w first (MuJoCo convention)
+    m = rot
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        out[:] = (0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s,
+                  (m[1, 0] - m[0, 1]) / s)
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        out[:] = ((m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s,
+                  (m[0, 2] + m[2, 0]) / s)
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        out[:] = ((m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s,
+                  (m[1, 2] + m[2, 1]) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        out[:] = ((m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s,
+                  0.25 * s)
+
+
+def between_pads(cable_w: np.ndarray, pad_poses: tuple[np.ndarray, np.ndarray],
+                 radius_m: float, gel_size_m: tuple[float, float] = GEL_SIZE_M
+                 ) -> tuple[bool, np.ndarray, float]:
+    """Geometric test: does the cable pass between two gel pads?
+
+    Takes the cable polyline point closest to the midpoint of the two pad (sensor) frames;
+    it is between the pads when, in *each* pad frame, it lies within the gel footprint
+    (|x| <= size_x/2 + r, |y| <= size_y/2 + r) and on the outer side of the gel plane
+    (-r < z < 4 r, i.e. touching or near the gel, not behind it). Returns (between, point
+    (3,) in W, arc length of the point from the clamped end (m)).
+    """
+    mid = 0.5 * (pad_poses[0][:3, 3] + pad_poses[1][:3, 3])
+    p, s, _ = closest_point(cable_w, mid)
+    ok = True
+    for pose in pad_poses:
+        local = pose[:3, :3].T @ (p - pose[:3, 3])
+        ok &= (abs(local[0]) <= 0.5 * gel_size_m[0] + radius_m
+               and abs(local[1]) <= 0.5 * gel_size_m[1] + radius_m
+               and -radius_m < local[2] < 4.0 * radius_m)
+    return bool(ok), p, s

@@ -1,0 +1,151 @@
+"""Cable clips (fixtures), the clamp and the table as MJCF, plus the "seated" test.
+
+A clip is a static body at (x, y) on the table with yaw ``yaw_rad``; its slot runs along
+the clip's x axis. Two walls leave a slot of ``slot_width_m`` (default 0.9 x the cable
+diameter, so the cable is squeezed) and two lips at the top narrow the entrance to
+0.75 x the diameter: a cable pressed down through the lips is trapped below them. Clip
+geoms have contact priority 2 (above the cable's 1), so their friction (rubber insert,
+mu 1.0) and their stiffer solref/solimp apply to cable-clip contacts.
+
+Clip frame F: origin at the slot centre on the table top, x along the slot, z up.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from routing.scene import FixtureConfig, SceneConfig
+
+CLIP_LENGTH_M = 0.016
+CLIP_WALL_M = 0.005
+CLIP_FRICTION = 1.0
+CLIP_SOLREF: tuple[float, float] = (0.004, 1.0)
+CLIP_SOLIMP: tuple[float, float, float] = (0.995, 0.999, 0.0005)
+CLIP_PRIORITY = 2
+#: Slot width over cable diameter when a fixture does not give slot_width_m.
+DEFAULT_SLOT_RATIO = 0.9
+#: Entrance (between the lips) over cable diameter.
+LIP_RATIO = 0.75
+TABLE_FRICTION = 0.5
+
+
+@dataclass(frozen=True)
+class ClipGeometry:
+    """Dimensions (m) of one clip, in its frame F."""
+
+    name: str
+    position_m: tuple[float, float]
+    yaw_rad: float
+    top_z_m: float
+    slot_width_m: float
+    entrance_m: float
+    lip_bottom_m: float
+    wall_top_m: float
+    length_m: float = CLIP_LENGTH_M
+
+    def to_frame(self, points_w: np.ndarray) -> np.ndarray:
+        """(N, 3) world points (m) expressed in the clip frame F."""
+        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
+        d = np.asarray(points_w, dtype=float) - [self.position_m[0], self.position_m[1],
+                                                 self.top_z_m]
+        return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], d[:, 2]])
+
+
+def clip_geometry(fixture: FixtureConfig, scene: SceneConfig) -> ClipGeometry:
+    """The clip dimensions for ``fixture`` sized to the scene's cable."""
+    dia = scene.cable.material.diameter_m
+    slot = fixture.slot_width_m if fixture.slot_width_m is not None else DEFAULT_SLOT_RATIO * dia
+    entrance = min(LIP_RATIO * dia, 0.85 * slot)
+    return ClipGeometry(name=fixture.name, position_m=fixture.position_m, yaw_rad=fixture.yaw_rad,
+                        top_z_m=scene.table.top_z_m, slot_width_m=slot, entrance_m=entrance,
+                        lip_bottom_m=1.02 * dia, wall_top_m=1.02 * dia + max(0.3 * dia, 0.0008))
+
+
+def _fmt(values) -> str:
+    return " ".join(f"{float(v):.6g}" for v in np.ravel(values))
+
+
+def clip_xml(geom: ClipGeometry) -> str:
+    """MJCF ``<body>`` of one clip (static)."""
+    half_l = 0.5 * geom.length_m
+    wall_y = 0.5 * geom.slot_width_m + 0.5 * CLIP_WALL_M
+    wall_hz = 0.5 * geom.wall_top_m
+    lip_hz = 0.5 * (geom.wall_top_m - geom.lip_bottom_m)
+    lip_depth = 0.5 * (geom.slot_width_m - geom.entrance_m)
+    lip_y = 0.5 * geom.slot_width_m - 0.5 * lip_depth
+    lip_z = geom.lip_bottom_m + lip_hz
+    quat = (math.cos(0.5 * geom.yaw_rad), 0.0, 0.0, math.sin(0.5 * geom.yaw_rad))
+    cls = 'class="clip"'
+    parts = [f'<body name="fixture_{geom.name}" pos="{_fmt([*geom.position_m, geom.top_z_m])}" '
+             f'quat="{_fmt(quat)}">',
+             f'  <site name="fixture_{geom.name}" size="0.002" rgba="0 1 0 0.5"/>']
+    for side, sign in (("l", 1.0), ("r", -1.0)):
+        parts.append(f'  <geom name="fixture_{geom.name}_wall_{side}" {cls} type="box" '
+                     f'size="{_fmt([half_l, 0.5 * CLIP_WALL_M, wall_hz])}" '
+                     f'pos="{_fmt([0, sign * wall_y, wall_hz])}"/>')
+        if lip_depth > 0:
+            parts.append(f'  <geom name="fixture_{geom.name}_lip_{side}" {cls} type="box" '
+                         f'size="{_fmt([half_l, 0.5 * lip_depth, lip_hz])}" '
+                         f'pos="{_fmt([0, sign * lip_y, lip_z])}"/>')
+    parts.append("</body>")
+    return "\n    ".join(parts)
+
+
+def seated(geom: ClipGeometry, cable_w: np.ndarray, radius_m: float) -> bool:
+    """True when the cable axis passes through the clip's slot below the lips.
+
+    Samples the polyline ``cable_w`` (N, 3) at 1 mm and tests, in the clip frame, for a
+    sample with |x| <= length/2, |y| <= slot/2 and z below the lips.
+    """
+    pts = _densify(cable_w, 0.001)
+    f = geom.to_frame(pts)
+    inside = ((np.abs(f[:, 0]) <= 0.5 * geom.length_m)
+              & (np.abs(f[:, 1]) <= 0.5 * geom.slot_width_m)
+              & (f[:, 2] <= geom.lip_bottom_m - 0.5 * radius_m)
+              & (f[:, 2] >= -radius_m))
+    return bool(inside.any())
+
+
+def _densify(points: np.ndarray, step: float) -> np.ndarray:
+    out = [points[:1]]
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        k = max(1, int(math.ceil(np.linalg.norm(b - a) / step)))
+        t = np.linspace(0, 1, k + 1)[1:, None]
+        out.append(a + t * (b - a))
+    return np.concatenate(out)
+
+
+def defaults_xml() -> str:
+    """``<default>`` classes used by the scene: clip, table."""
+    return f"""
+    <default class="clip">
+      <geom condim="3" friction="{CLIP_FRICTION} 0.005 0.0001" solref="{_fmt(CLIP_SOLREF)}"
+            solimp="{_fmt(CLIP_SOLIMP)}" priority="{CLIP_PRIORITY}" rgba=".2 .45 .8 1"/>
+    </default>
+    <default class="table">
+      <geom condim="3" friction="{TABLE_FRICTION} 0.005 0.0001" rgba=".62 .55 .45 1"/>
+    </default>"""
+
+
+def table_xml(scene: SceneConfig) -> str:
+    """MJCF of the table: a collision plane at ``top_z_m`` (half the contacts of a box) and
+    a visual-only box below it."""
+    t = scene.table
+    half = [0.5 * t.size_m[0], 0.5 * t.size_m[1]]
+    return (f'<geom name="table" class="table" type="plane" size="{_fmt([*half, 0.05])}" '
+            f'pos="{_fmt([t.center_m[0], t.center_m[1], t.top_z_m])}"/>\n    '
+            f'<geom name="table_body" class="table" type="box" contype="0" conaffinity="0" '
+            f'size="{_fmt([*half, 0.5 * t.thickness_m])}" '
+            f'pos="{_fmt([t.center_m[0], t.center_m[1], t.top_z_m - 0.5 * t.thickness_m - 1e-4])}"/>')
+
+
+def clamp_visual_xml(scene: SceneConfig, cable_name: str = "cable") -> str:
+    """Visual-only block around the clamped cable end (the pinned edge does the holding)."""
+    d = scene.cable.material.diameter_m
+    seg = scene.cable.length_m / (scene.cable.n_vertices - 1)
+    return (f'<geom name="clamp_block" type="box" contype="0" conaffinity="0" '
+            f'size="{_fmt([0.5 * seg + 0.004, 0.012, 0.5 * d + 0.004])}" '
+            f'pos="{_fmt([0.5 * seg - 0.002, 0, 0])}" rgba=".25 .3 .35 1"/>')

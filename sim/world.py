@@ -1,0 +1,170 @@
+"""Compose the MuJoCo world (robot + table + clamp + cable + fixtures) from a SceneConfig.
+
+The scene part is generated MJCF text (:func:`scene_xml`); with ``robot=True`` it is
+merged into the robot's MJCF (``sim.robot.ROBOT_XML``) with ElementTree: the robot keeps
+its bodies, defaults, actuators and keyframes, and the scene adds its defaults, bodies and
+the simulator options below. Generated text is used (rather than MjSpec attach) so that
+names stay unprefixed (``joint_1``, ``cable``, ``fixture_<name>``); composition of the
+default scene takes a few tens of ms (``build_world(...).compile_s``).
+
+Physics options: ``integrator="discrete"`` (required by the rod elasticity), Newton
+solver, elliptic cones, timestep ``timestep_s`` (default 1 ms).
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from routing.errors import BackendError, ModelError
+from routing.scene import SceneConfig, default_scene
+from sim.cable import cable_xml
+from sim.fixtures import (
+    ClipGeometry,
+    clamp_visual_xml,
+    clip_geometry,
+    clip_xml,
+    defaults_xml,
+    table_xml,
+)
+
+CABLE_NAME = "cable"
+DEFAULT_TIMESTEP_S = 0.001
+
+
+@dataclass
+class World:
+    """A compiled world and the names/ids the backend and ground truth need."""
+
+    model: mujoco.MjModel
+    scene: SceneConfig
+    xml: str
+    clips: dict[str, ClipGeometry]
+    has_robot: bool
+    compile_s: float
+    flex_id: int = 0
+    info: dict = field(default_factory=dict)
+
+    def make_data(self) -> mujoco.MjData:
+        """Fresh MjData at the initial state (robot keyframe "home" when present)."""
+        data = mujoco.MjData(self.model)
+        key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "home")
+        if key >= 0:
+            mujoco.mj_resetDataKeyframe(self.model, data, key)
+        mujoco.mj_forward(self.model, data)
+        return data
+
+
+def _options_xml(timestep_s: float) -> str:
+    return (f'<option timestep="{timestep_s:.6g}" integrator="discrete" solver="Newton" '
+            f'cone="elliptic" tolerance="1e-6" iterations="50"/>')
+
+
+def scene_xml(scene: SceneConfig, timestep_s: float = DEFAULT_TIMESTEP_S,
+              extra_worldbody: str = "", extra_default: str = "") -> str:
+    """Full MJCF text of the scene without the robot (table, clamp, cable, clips)."""
+    clips = "\n    ".join(clip_xml(clip_geometry(f, scene)) for f in scene.fixtures)
+    t = scene.table
+    cx, cy = t.center_m
+    return f"""<mujoco model="routing_scene_{scene.name}">
+  {_options_xml(timestep_s)}
+  <visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>
+  <default>{defaults_xml()}{extra_default}
+  </default>
+  <worldbody>
+    <light name="top" pos="{cx:.3g} {cy:.3g} 1.5" dir="0 0 -1" directional="true"/>
+    <camera name="overview" pos="{cx + 1.2:.3g} {cy:.3g} 0.9" xyaxes="0 1 0 -0.6 0 0.8"/>
+    {table_xml(scene)}
+    {cable_xml(scene, CABLE_NAME, extra=clamp_visual_xml(scene))}
+    {clips}
+    {extra_worldbody}
+  </worldbody>
+</mujoco>"""
+
+
+def _robot_xml_path() -> Path:
+    try:
+        from sim.robot import ROBOT_XML
+    except ImportError as exc:  # the robot model is another module of the project
+        raise BackendError(f"the robot model is not available (sim.robot: {exc}); build the "
+                           f"scene with robot=False") from exc
+    path = Path(ROBOT_XML)
+    if not path.is_file():
+        raise ModelError(f"robot MJCF not found: {path}")
+    return path
+
+
+def _absolutise_dirs(root: ET.Element, base: Path) -> None:
+    for comp in root.iter("compiler"):
+        for key in ("meshdir", "texturedir", "assetdir"):
+            if key in comp.attrib and not Path(comp.attrib[key]).is_absolute():
+                comp.attrib[key] = str((base / comp.attrib[key]).resolve())
+    has_dir = any(k in c.attrib for c in root.iter("compiler")
+                  for k in ("meshdir", "assetdir"))
+    if not has_dir:
+        for tag in ("mesh", "texture", "hfield", "skin"):
+            for el in root.iter(tag):
+                f = el.attrib.get("file")
+                if f and not Path(f).is_absolute():
+                    el.attrib["file"] = str((base / f).resolve())
+
+
+def merge_robot(scene_text: str, robot_path: Path) -> str:
+    """Merge the scene MJCF into the robot MJCF; the scene's option replaces the robot's."""
+    robot = ET.parse(robot_path).getroot()
+    scn = ET.fromstring(scene_text)
+    _absolutise_dirs(robot, robot_path.parent)
+    for old in robot.findall("option"):
+        robot.remove(old)
+    robot.insert(0, copy.deepcopy(scn.find("option")))
+    for tag in ("visual",):
+        if robot.find(tag) is None and scn.find(tag) is not None:
+            robot.insert(1, copy.deepcopy(scn.find(tag)))
+    rdef = robot.find("default")
+    if rdef is None:
+        rdef = ET.SubElement(robot, "default")
+    for cls in scn.find("default"):
+        rdef.append(copy.deepcopy(cls))
+    rwb = robot.find("worldbody")
+    if rwb is None:
+        rwb = ET.SubElement(robot, "worldbody")
+    for el in scn.find("worldbody"):
+        rwb.append(copy.deepcopy(el))
+    robot.attrib["model"] = scn.attrib.get("model", "routing_world")
+    return ET.tostring(robot, encoding="unicode")
+
+
+def build_world(scene: SceneConfig | None = None, *, robot: bool = True,
+                timestep_s: float = DEFAULT_TIMESTEP_S, extra_worldbody: str = "",
+                extra_default: str = "") -> World:
+    """Compile the world for ``scene`` (default scene when None), with or without the robot."""
+    scene = scene or default_scene()
+    if not (1e-4 <= timestep_s <= 0.005):
+        raise BackendError(f"timestep_s={timestep_s:g} is out of range; valid: 0.0001 .. 0.005 s")
+    t0 = time.perf_counter()
+    text = scene_xml(scene, timestep_s, extra_worldbody, extra_default)
+    if robot:
+        text = merge_robot(text, _robot_xml_path())
+    try:
+        model = mujoco.MjModel.from_xml_string(text)
+    except ValueError as exc:
+        raise ModelError(f"the scene {scene.name!r} does not compile: {exc}") from exc
+    compile_s = time.perf_counter() - t0
+    flex_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, CABLE_NAME)
+    clips = {f.name: clip_geometry(f, scene) for f in scene.fixtures}
+    return World(model=model, scene=scene, xml=text, clips=clips, has_robot=robot,
+                 compile_s=compile_s, flex_id=flex_id)
+
+
+def cable_vertices(world: World, data: mujoco.MjData) -> np.ndarray:
+    """(N, 3) cable vertex positions in W (m), from the clamped end."""
+    m = world.model
+    adr = m.flex_vertadr[world.flex_id]
+    num = m.flex_vertnum[world.flex_id]
+    return data.flexvert_xpos[adr:adr + num].copy()

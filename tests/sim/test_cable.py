@@ -1,0 +1,140 @@
+"""The cable: flex rod in MuJoCo, its initial shapes, and the V-drag test of the contacts."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from routing.scene import DLO_PRESETS, parse_scene
+from sim.cable import (
+    arc_lengths,
+    between_pads,
+    cable_points_w,
+    closest_point,
+    v_pads_frames,
+    v_pads_xml,
+)
+from sim.world import build_world, cable_vertices
+
+
+def _scene(**cable):
+    return parse_scene({"cable": cable, "clamp": {"position_m": [0.2, -0.5], "yaw_rad": math.pi / 2}})
+
+
+def test_straight_points_have_equal_edges_and_follow_yaw():
+    scene = _scene(length_m=0.8)
+    pts = cable_points_w(scene)
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    assert len(pts) == 41
+    assert np.allclose(seg, 0.02, atol=1e-9)
+    assert np.allclose(pts[:, 0], 0.2, atol=1e-9)  # along +y of W
+    assert pts[-1, 1] == pytest.approx(-0.5 + 0.8)
+    assert np.allclose(pts[:, 2], DLO_PRESETS["usb"].radius_m + 2e-4)
+
+
+def test_random_shape_is_seeded_smooth_and_on_the_table():
+    a = cable_points_w(_scene(shape="random", seed=7))
+    b = cable_points_w(_scene(shape="random", seed=7))
+    c = cable_points_w(_scene(shape="random", seed=8))
+    assert np.array_equal(a, b)
+    assert np.abs(a - c).max() > 0.01
+    seg = np.linalg.norm(np.diff(a, axis=0), axis=1)
+    assert np.allclose(seg, 0.02, atol=1e-9)  # inextensible: same total length
+    # turning angle per vertex bounded by max curvature * segment (smooth)
+    d = np.diff(a[:, :2], axis=0)
+    turn = np.abs(np.angle(np.exp(1j * np.diff(np.arctan2(d[:, 1], d[:, 0])))))
+    assert turn.max() <= 6.0 * 0.02 + 1e-6
+    assert turn.max() > 0.01  # actually curved
+    # the clamped lead is straight along the clamp yaw
+    assert np.allclose(a[:3, 0], 0.2, atol=1e-9)
+
+
+def test_polyline_closest_point_and_arc_length():
+    pts = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0]], float)
+    assert np.allclose(arc_lengths(pts), [0, 1, 2])
+    p, s, dist = closest_point(pts, np.array([1.2, 0.5, 0.0]))
+    assert np.allclose(p, [1, 0.5, 0]) and s == pytest.approx(1.5) and dist == pytest.approx(0.2)
+
+
+@pytest.mark.parametrize("preset", sorted(DLO_PRESETS))
+def test_every_preset_steps_one_second_clamped_and_finite(preset):
+    world = build_world(parse_scene({"cable": {"preset": preset, "shape": "random", "seed": 2}}),
+                        robot=False)
+    model, data = world.model, world.make_data()
+    p0 = cable_vertices(world, data)
+    for _ in range(int(round(1.0 / model.opt.timestep))):
+        mujoco.mj_step(model, data)
+    p1 = cable_vertices(world, data)
+    assert np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()
+    assert int(data.warning.number.sum()) == 0
+    assert np.abs(p1[:2] - p0[:2]).max() < 1e-9  # the clamped edge stays put
+    # lies on the table: no vertex below the table top, none jumped more than 5 mm
+    r = DLO_PRESETS[preset].radius_m
+    assert p1[:, 2].min() > r - 1e-3
+    assert np.abs(p1 - p0).max() < 5e-3
+    # inextensible within 0.5 %
+    assert arc_lengths(p1)[-1] == pytest.approx(world.scene.cable.length_m, rel=5e-3)
+
+
+def _drag(speed_m_s: float, distance_m: float = 0.3, settle_s: float = 0.4):
+    """Hold the cable in a fixed 30 deg V of two mocap gel pads and pull the V along it."""
+    height = 0.03
+    start = np.array([0.0, 0.0, height])
+    r = DLO_PRESETS["usb"].radius_m
+    poses = v_pads_frames(start, math.radians(30.0), r)
+    scene = parse_scene({"cable": {"preset": "usb", "length_m": 1.0},
+                         "clamp": {"position_m": [-0.2, 0.0], "yaw_rad": 0.0}})
+    world = build_world(scene, robot=False, extra_worldbody=v_pads_xml(poses))
+    model, data = world.model, world.make_data()
+    # start with the cable raised to the pads' height (it sags to the table as it settles)
+    z_rest = data.flexvert_xpos[:, 2].copy()
+    base = [p[:3, 3].copy() for p in poses]
+    for body, pose in enumerate(poses):
+        data.mocap_pos[body] = pose[:3, 3]
+    vert_jnt = []  # z slide joint of every free vertex
+    for j in range(model.njnt):
+        if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE and model.jnt_axis[j][2] == 1.0:
+            vert_jnt.append(j)
+    for j in vert_jnt:
+        data.qpos[model.jnt_qposadr[j]] = height - z_rest.max()
+    mujoco.mj_forward(model, data)
+    slide_dofs = [model.jnt_dofadr[j] for j in range(model.njnt)
+                  if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE]
+    n_settle = int(settle_s / model.opt.timestep)
+    n_drag = int(round(distance_m / speed_m_s / model.opt.timestep))
+    outside, vmax, s_hist = 0, 0.0, []
+    for k in range(n_settle + n_drag):
+        dx = max(0, k - n_settle) * model.opt.timestep * speed_m_s
+        for body in range(2):
+            data.mocap_pos[body] = base[body] + [dx, 0.0, 0.0]
+        mujoco.mj_step(model, data)
+        pads = []
+        for body in range(2):
+            pose = np.eye(4)
+            pose[:3, :3] = data.xmat[model.body(f"pad{body}").id].reshape(3, 3)
+            pose[:3, 3] = data.xpos[model.body(f"pad{body}").id]
+            pads.append(pose)
+        ok, _, s = between_pads(cable_vertices(world, data), tuple(pads), r)
+        outside += 0 if ok else 1
+        vert_v = np.abs(data.qvel[slide_dofs]).max()
+        if k >= n_settle + int(0.1 / model.opt.timestep):  # after the first 0.1 s of drag
+            vmax = max(vmax, float(vert_v))
+        s_hist.append(s)
+    return dict(outside=outside, vmax=vmax, s_start=s_hist[n_settle], s_end=s_hist[-1],
+                finite=bool(np.isfinite(data.qpos).all()), steps=n_settle + n_drag,
+                warnings=int(data.warning.number.sum()))
+
+
+@pytest.mark.parametrize("speed", [0.025, 0.10])
+def test_v_drag_keeps_the_cable_between_the_pads(speed):
+    res = _drag(speed)
+    assert res["finite"] and res["warnings"] == 0
+    assert res["outside"] == 0, res
+    # the pads slid along the cable by the dragged distance (within 2 cm: some cable is
+    # pulled along by friction)
+    assert res["s_end"] - res["s_start"] == pytest.approx(0.3, abs=0.02), res
+    # no vertex velocity explosion: a vertex moves at most a few times the drag speed
+    assert res["vmax"] < max(5 * speed, 0.25), res
