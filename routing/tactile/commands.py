@@ -1,0 +1,143 @@
+"""CLI commands ``routing tactile replay`` and ``routing bench tactile``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from routing.errors import RoutingError, TactileError
+from routing.tactile.estimator import TactileEstimate, TactileEstimator
+from routing.tactile.evaluate import THRESHOLDS, compare
+from routing.tactile.io import Sequence
+from routing.tactile.params import TactileParams
+
+SPEED_TARGET_MS = 2.0
+
+
+def default_sequence() -> Path:
+    """The shared real sequence seq0: <repo>/../shared/data/gelsight_real/seq0."""
+    return Path(__file__).resolve().parents[2].parent / "shared" / "data" / "gelsight_real" / "seq0"
+
+
+# ------------------------------------------------------------------------------------
+def replay_configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("seq_dir", metavar="SEQ_DIR", type=Path, help="sequence folder (shared format)")
+    parser.add_argument("--out", required=True, type=Path, metavar="FILE.jsonl",
+                        help="write one JSON object per frame here")
+    parser.add_argument("--plot", type=Path, metavar="FILE.png",
+                        help="draw angles and offsets over the sequence and one frame's points and line")
+    parser.add_argument("--plot-frame", type=int, default=None, metavar="I",
+                        help="frame drawn in 3-D in --plot (default: the middle good frame)")
+    parser.add_argument("--no-markers", action="store_true", help="ignore marker files (no shear)")
+
+
+def replay(seq_dir: Path, params: TactileParams | None = None, markers: bool = True,
+           ) -> tuple[list[dict[str, Any]], dict[int, TactileEstimate]]:
+    """Run the estimator over a sequence: (JSON rows, estimates by frame).
+
+    A missing or unreadable frame file gives a row with good_contact false and the reason
+    naming the file; the estimator's warm start is kept across such frames.
+    """
+    seq = Sequence(seq_dir)
+    est = TactileEstimator(params)
+    rows: list[dict[str, Any]] = []
+    estimates: dict[int, TactileEstimate] = {}
+    for i in range(len(seq)):
+        try:
+            fr = seq.frame(i, shape=est.params.image_shape, markers=markers)
+        except TactileError as exc:
+            rows.append({"frame": i, "good_contact": False, "reason": str(exc), "axis": None, "point": None,
+                         "radius": None, "pose": None, "delta_p": None, "time_ms": 0.0})
+            continue
+        e = est.estimate(fr.depth0, fr.depth1, fr.pose_1_in_0, fr.markers0, fr.markers1)
+        estimates[i] = e
+        row = e.to_json(frame=i)
+        if seq.timestamps is not None and i < seq.timestamps.size:
+            row["timestamp"] = float(seq.timestamps[i])
+        rows.append(row)
+    return rows, estimates
+
+
+def replay_main(args: argparse.Namespace) -> int:
+    seq = Sequence(args.seq_dir)
+    rows, estimates = replay(args.seq_dir, markers=not args.no_markers)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        with open(args.out, "w", encoding="utf-8") as fh:
+            for row in rows:
+                fh.write(json.dumps(row) + "\n")
+    except OSError as exc:
+        raise TactileError(f"{args.out}: cannot write ({exc.strerror})") from exc
+    good = sum(r["good_contact"] for r in rows)
+    times = [r["time_ms"] for r in rows if r["frame"] in estimates]
+    missing = [r for r in rows if r["frame"] not in estimates]
+    print(f"{len(rows)} frames, {good} with good contact, estimate time median "
+          f"{np.median(times) if times else float('nan'):.2f} ms -> {args.out}")
+    for r in missing:
+        print(f"warning: frame {r['frame']}: {r['reason']}", file=sys.stderr)
+    ref = seq.reference()
+    if ref is not None:
+        c = compare(rows, ref)
+        print(f"vs reference_estimates.jsonl: flag agreement {c['flag_agreement']:.1%}, axis angle median "
+              f"{c['angle_median_deg']:.2f} deg, p90 {c['angle_p90_deg']:.2f} deg, offset at x=0 median "
+              f"{c['offset_median_mm']:.3f} mm "
+              f"({'within' if c['pass'] else 'OUTSIDE'} the issue's thresholds)")
+    if args.plot:
+        from routing.tactile.plot import plot_replay
+
+        plot_replay(rows, estimates, args.plot, reference=ref, frame=args.plot_frame)
+        print(f"plot -> {args.plot}")
+    return 0
+
+
+# ------------------------------------------------------------------------------------
+def bench_configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("seq_dir", metavar="SEQ_DIR", type=Path, nargs="?", default=None,
+                        help="sequence folder (default: ../shared/data/gelsight_real/seq0)")
+    parser.add_argument("--repeat", type=int, default=3, help="passes over the sequence (default 3)")
+    parser.add_argument("--json", type=Path, metavar="FILE", help="also write the numbers as JSON")
+
+
+def bench(seq_dir: Path, repeat: int = 3, params: TactileParams | None = None) -> dict[str, Any]:
+    """Time ``TactileEstimator.estimate`` per frame pair on a preloaded sequence (ms)."""
+    if repeat < 1:
+        raise RoutingError(f"--repeat {repeat}: expected an integer >= 1")
+    seq = Sequence(seq_dir)
+    prm = params or TactileParams()
+    frames = [seq.frame(i, shape=prm.image_shape) for i in range(len(seq))]
+    times: list[float] = []
+    for _ in range(repeat):
+        est = TactileEstimator(prm)
+        for fr in frames:
+            t0 = time.perf_counter()
+            est.estimate(fr.depth0, fr.depth1, fr.pose_1_in_0, fr.markers0, fr.markers1)
+            times.append((time.perf_counter() - t0) * 1e3)
+    t = np.array(times)
+    return {"sequence": str(seq_dir), "frame_pairs": len(frames), "repeat": repeat,
+            "median_ms": float(np.median(t)), "p90_ms": float(np.percentile(t, 90)),
+            "mean_ms": float(t.mean()), "max_ms": float(t.max()), "target_median_ms": SPEED_TARGET_MS,
+            "meets_target": bool(np.median(t) <= SPEED_TARGET_MS)}
+
+
+def bench_main(args: argparse.Namespace) -> int:
+    seq_dir = args.seq_dir if args.seq_dir is not None else default_sequence()
+    if args.seq_dir is None and not seq_dir.is_dir():
+        raise TactileError(f"{seq_dir}: default sequence not found; give SEQ_DIR")
+    r = bench(seq_dir, repeat=args.repeat)
+    print(f"tactile estimator on {r['frame_pairs']} frame pairs x {r['repeat']}: "
+          f"median {r['median_ms']:.2f} ms, "
+          f"p90 {r['p90_ms']:.2f} ms, max {r['max_ms']:.2f} ms per frame pair "
+          f"(target <= {SPEED_TARGET_MS} ms median: {'met' if r['meets_target'] else 'NOT met'})")
+    if args.json:
+        args.json.write_text(json.dumps(r, indent=2) + "\n")
+    return 0
+
+
+__all__ = ["THRESHOLDS", "bench", "bench_configure", "bench_main", "replay", "replay_configure",
+           "replay_main"]

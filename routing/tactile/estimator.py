@@ -1,0 +1,278 @@
+"""Per-frame in-hand 3-D DLO pose estimation from two GelSight Minis (paper Sec. III-B).
+
+:class:`TactileEstimator` keeps the warm start (previous line fit and GMMs) between frames;
+``estimate`` takes the two depth images (sensor depth units), the 4x4 pose of sensor 1 in
+sensor 0 (from the hand FK) and optional markers, and returns a :class:`TactileEstimate`
+in sensor 0's frame. It reads no files and is fast enough for a 25 Hz loop.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import cv2
+import numpy as np
+
+from routing.errors import TactileError
+from routing.tactile.geometry import (
+    check_pose,
+    depth_to_points,
+    pixel_to_sensor_xy,
+    pose_at_x0,
+    transform_points,
+)
+from routing.tactile.linefit import LineFit, elongation, fit_line
+from routing.tactile.params import TactileParams
+from routing.tactile.segmentation import Gmm1d, Segmentation, segment_contact
+
+_FLOAT_KINDS = "f"
+#: Above this fraction of contact pixels the GMM's premise (the non-contact gel is the
+#: dominant component) fails: the image is saturated or pressed by a flat object.
+MAX_CONTACT_FRACTION = 0.5
+
+
+@dataclass(frozen=True)
+class TactileEstimate:
+    """Estimate of one frame pair. Vectors are in sensor 0's frame; lengths in metres.
+
+    - ``good_contact``: enough contact points and an elongated contact (see TactileParams);
+      when false, ``reason`` says why and ``axis``/``point``/``radius_m``/``pose``/``delta_p_m``
+      are None.
+    - ``axis``: unit direction of the cable axis (axis_x > 0); ``point``: a point on it.
+    - ``radius_m``: fitted cable radius.
+    - ``pose``: [px, py, pz, rx, ry, rz] where the axis crosses x = 0 (px = rx = 0,
+      ry = -atan2(axis_z, hypot(axis_x, axis_y)), rz = atan2(axis_y, axis_x)), m and rad.
+    - ``delta_p_m``: fitted correction of sensor 1's position in sensor 0's frame.
+    - ``n_points``: contact points (subsampled) of sensor 0 and 1.
+    - ``normal_proxy_mm``: per sensor, mean contact depth above the fitted gel plane (GMM
+      background mean), mm of indentation: a normal-force proxy (0 without contact).
+    - ``shear_mm``: per sensor, mean marker displacement (x, y in that sensor's frame, mm)
+      inside the dilated contact mask; None when markers were not given.
+    - ``time_ms``: wall time of the estimate alone.
+    """
+
+    good_contact: bool
+    reason: str | None
+    axis: np.ndarray | None
+    point: np.ndarray | None
+    radius_m: float | None
+    pose: np.ndarray | None
+    delta_p_m: np.ndarray | None
+    n_points: tuple[int, int]
+    normal_proxy_mm: tuple[float, float]
+    shear_mm: tuple[np.ndarray | None, np.ndarray | None]
+    time_ms: float
+    # diagnostics (not serialised by to_json)
+    thresholds: tuple[float | None, float | None] = (None, None)
+    points0_m: np.ndarray | None = field(default=None, repr=False)
+    points1_in_0_m: np.ndarray | None = field(default=None, repr=False)
+    masks: tuple[np.ndarray | None, np.ndarray | None] = field(default=(None, None), repr=False)
+    fit: LineFit | None = field(default=None, repr=False)
+
+    def to_json(self, frame: int | None = None) -> dict[str, Any]:
+        """JSON-serialisable dict with the keys of the replay output."""
+        def vec(a: np.ndarray | None) -> list[float] | None:
+            return None if a is None else [float(v) for v in a]
+
+        out: dict[str, Any] = {}
+        if frame is not None:
+            out["frame"] = int(frame)
+        out.update({
+            "good_contact": bool(self.good_contact),
+            "reason": self.reason,
+            "axis": vec(self.axis),
+            "point": vec(self.point),
+            "radius": None if self.radius_m is None else float(self.radius_m),
+            "pose": vec(self.pose),
+            "delta_p": vec(self.delta_p_m),
+            "n_points": [int(n) for n in self.n_points],
+            "normal_proxy_mm": [float(v) for v in self.normal_proxy_mm],
+            "shear_mm": [vec(s) for s in self.shear_mm],
+            "time_ms": float(self.time_ms),
+        })
+        return out
+
+
+def check_depth(depth: Any, sensor: int, params: TactileParams) -> tuple[np.ndarray | None, str | None]:
+    """(float32 depth, None) for a usable image, or (None, reason) for one that is not."""
+    name = f"sensor {sensor} depth"
+    if not isinstance(depth, np.ndarray):
+        return None, f"{name}: expected a numpy array, got {type(depth).__name__}"
+    if depth.shape != tuple(params.image_shape):
+        return None, f"{name}: shape {depth.shape}, expected {tuple(params.image_shape)}"
+    if depth.dtype.kind not in _FLOAT_KINDS:
+        hint = " (PNG files: depth = (value - 10000) / 1000)" if depth.dtype.kind in "ui" else ""
+        return None, f"{name}: dtype {depth.dtype}, expected float32 in sensor depth units{hint}"
+    d = depth.astype(np.float32, copy=False)
+    if not np.isfinite(d).all():
+        bad = int(np.count_nonzero(~np.isfinite(d)))
+        return None, f"{name}: {bad} NaN/inf pixels"
+    return d, None
+
+
+def _check_markers(m: Any, name: str) -> np.ndarray | None:
+    if m is None:
+        return None
+    try:
+        a = np.asarray(m, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TactileError(f"{name}: expected (M, 2) marker pixels (column, row)") from exc
+    if a.size % 2:
+        raise TactileError(f"{name}: expected (M, 2) marker pixels (column, row), got shape {a.shape}")
+    return a.reshape(-1, 2)
+
+
+def marker_shear_mm(markers_px: np.ndarray, markers_init_px: np.ndarray, mask: np.ndarray,
+                    params: TactileParams) -> np.ndarray:
+    """Mean displacement (x, y), mm in the sensor frame, of the markers inside the dilated mask.
+
+    Markers are (M, 2) pixel centroids (column, row) now and at rest; the mask is dilated
+    by the closing size so that markers on the contact's rim count. (0, 0) when none.
+    """
+    if markers_px.shape != markers_init_px.shape:
+        raise TactileError(f"markers: {markers_px.shape} now vs {markers_init_px.shape} at rest; "
+                           "expected the same (M, 2)")
+    ok = np.isfinite(markers_px).all(axis=1) & np.isfinite(markers_init_px).all(axis=1)
+    k = max(params.closing_size_px, 1)
+    dil = cv2.dilate(mask, np.ones((k, k), np.uint8)) if mask.any() else mask
+    rows, cols = params.image_shape
+    c = np.clip(np.nan_to_num(markers_px[:, 0]), 0, cols - 1).astype(int)
+    r = np.clip(np.nan_to_num(markers_px[:, 1]), 0, rows - 1).astype(int)
+    inside = ok & (dil[r, c] != 0)
+    if not inside.any():
+        return np.zeros(2)
+    now = pixel_to_sensor_xy(markers_px[inside, 1], markers_px[inside, 0], params)
+    init = pixel_to_sensor_xy(markers_init_px[inside, 1], markers_init_px[inside, 0], params)
+    return (now - init).mean(axis=0) * 1e3
+
+
+class TactileEstimator:
+    """In-hand DLO pose estimator with warm start; one instance per sensor pair.
+
+    ``estimate(depth0, depth1, pose_1_in_0, markers0=None, markers1=None)``: ``depth*`` are
+    (240, 320) float32 images in sensor depth units, ``pose_1_in_0`` the 4x4 pose of sensor 1
+    in sensor 0 from the hand FK (m), ``markers*`` optional pairs (now, at rest) of (M, 2)
+    marker pixels (column, row). Bad images give good_contact=False with a reason; a bad
+    pose or malformed markers raise TactileError.
+    """
+
+    def __init__(self, params: TactileParams | None = None) -> None:
+        self.params = params if params is not None else TactileParams()
+        self._theta_mm: np.ndarray | None = None
+        self._gmm: list[Gmm1d | None] = [None, None]
+
+    def reset(self) -> None:
+        """Forget the warm start (e.g. after the cable was released)."""
+        self._theta_mm = None
+        self._gmm = [None, None]
+
+    def estimate(self, depth0: np.ndarray, depth1: np.ndarray, pose_1_in_0: np.ndarray,
+                 markers0: tuple[np.ndarray, np.ndarray] | None = None,
+                 markers1: tuple[np.ndarray, np.ndarray] | None = None) -> TactileEstimate:
+        """Estimate the cable axis from one frame pair (see the class docstring)."""
+        t_start = time.perf_counter()
+        prm = self.params
+        pose = check_pose(pose_1_in_0)
+        marks = []
+        for k, m in enumerate((markers0, markers1)):
+            if m is None:
+                marks.append(None)
+                continue
+            if not isinstance(m, (tuple, list)) or len(m) != 2:
+                raise TactileError(f"markers{k}: expected a pair (marker_px, marker_init_px), "
+                                   f"got {type(m).__name__}")
+            marks.append((_check_markers(m[0], f"markers{k}[0]"), _check_markers(m[1], f"markers{k}[1]")))
+
+        depths: list[np.ndarray] = []
+        reasons: list[str] = []
+        for k, d in enumerate((depth0, depth1)):
+            dd, why = check_depth(d, k, prm)
+            if why:
+                reasons.append(why)
+            else:
+                depths.append(dd)
+        if reasons:
+            return self._fail("; ".join(reasons), t_start)
+
+        segs: list[Segmentation] = []
+        for k in (0, 1):
+            seg = segment_contact(depths[k], prm, init=self._gmm[k])
+            g = seg.gmm
+            # keep the warm start only from a plausible fit (both components populated)
+            self._gmm[k] = g if g is not None and min(g.weights) > 0.01 else None
+            segs.append(seg)
+
+        pts0 = depth_to_points(depths[0], segs[0].mask, prm)
+        pts1_s1 = depth_to_points(depths[1], segs[1].mask, prm)
+        pose_c = pose.copy()
+        lo, hi = prm.gap_z_range_m
+        pose_c[2, 3] = min(max(pose_c[2, 3], lo), hi)
+        pts1 = transform_points(pts1_s1, pose_c)
+
+        normal = tuple(self._normal_proxy_mm(depths[k], segs[k]) for k in (0, 1))
+        shear: list[np.ndarray | None] = []
+        for k in (0, 1):
+            if marks[k] is None or marks[k][0] is None or marks[k][1] is None:
+                shear.append(None)
+            else:
+                shear.append(marker_shear_mm(marks[k][0], marks[k][1], segs[k].mask, prm))
+        n_pts = (pts0.shape[0], pts1.shape[0])
+        common = dict(n_points=n_pts, normal_proxy_mm=normal, shear_mm=tuple(shear),
+                      thresholds=(segs[0].threshold, segs[1].threshold),
+                      masks=(segs[0].mask, segs[1].mask), points0_m=pts0)
+
+        why = self._contact_reason(pts0, pts1, segs)
+        if why:
+            return TactileEstimate(good_contact=False, reason=why, axis=None, point=None, radius_m=None,
+                                   pose=None, delta_p_m=None, points1_in_0_m=pts1,
+                                   time_ms=(time.perf_counter() - t_start) * 1e3, **common)
+
+        fit = fit_line(pts0, pts1, prm, theta0_mm=self._theta_mm)
+        self._theta_mm = fit.theta_mm
+        pose6 = pose_at_x0(fit.axis, fit.point)
+        return TactileEstimate(good_contact=True, reason=None, axis=fit.axis, point=fit.point,
+                               radius_m=fit.radius_m, pose=pose6, delta_p_m=fit.delta_p_m,
+                               points1_in_0_m=pts1 + fit.delta_p_m, fit=fit,
+                               time_ms=(time.perf_counter() - t_start) * 1e3, **common)
+
+    # ------------------------------------------------------------------------------
+    def _contact_reason(self, pts0: np.ndarray, pts1: np.ndarray, segs: list[Segmentation]) -> str | None:
+        """None when the contact is good, else the reason (good_contact = false)."""
+        prm = self.params
+        notes = []
+        for k, seg in enumerate(segs):
+            cover = float(np.count_nonzero(seg.mask)) / seg.mask.size
+            if cover > MAX_CONTACT_FRACTION:
+                return (f"sensor {k}: contact covers {cover:.0%} of the gel (> {MAX_CONTACT_FRACTION:.0%}): "
+                        "saturated image or a flat object, not a cable")
+            if seg.gmm is not None and seg.gmm.n_iter == 0:
+                notes.append(f"sensor {k}: constant image (blank or saturated)")
+        n_min = prm.min_contact_points
+        n_all = pts0.shape[0] + pts1.shape[0]
+        if n_all <= n_min:
+            area = n_all * prm.pixel_area_mm2 * prm.point_stride_px**2
+            extra = ("; " + "; ".join(notes)) if notes else ""
+            return (f"too little contact: {area:.2f} mm^2 (sensor 0: {pts0.shape[0]}, sensor 1: "
+                    f"{pts1.shape[0]} points), need > {prm.min_contact_area_mm2} mm^2{extra}")
+        ratios = []
+        for pts in (pts0, pts1, np.vstack([pts0, pts1])):
+            if pts.shape[0] > n_min:
+                ratios.append(elongation(pts))
+                if ratios[-1] > prm.min_elongation:
+                    return None
+        best = max(ratios) if ratios else 0.0
+        return (f"contact not elongated: PCA eigenvalue ratio {best:.1f} <= {prm.min_elongation} "
+                "(not a cable-like line contact)")
+
+    def _normal_proxy_mm(self, depth: np.ndarray, seg: Segmentation) -> float:
+        if not seg.mask.any():
+            return 0.0
+        mean_depth = cv2.mean(depth, mask=seg.mask)[0]
+        return float((mean_depth - seg.plane_depth) * self.params.depth_unit_m * 1e3)
+
+    def _fail(self, reason: str, t_start: float) -> TactileEstimate:
+        return TactileEstimate(good_contact=False, reason=reason, axis=None, point=None, radius_m=None,
+                               pose=None, delta_p_m=None, n_points=(0, 0), normal_proxy_mm=(0.0, 0.0),
+                               shear_mm=(None, None), time_ms=(time.perf_counter() - t_start) * 1e3)

@@ -1,0 +1,95 @@
+"""Depth pixels -> 3-D contact points in the sensor frame, and frame changes.
+
+Pixel (row r, column c) with depth D is the point, in metres, in the sensor frame
+``x = (0.5 - r / rows) * gel_x``, ``y = (-0.5 + c / cols) * gel_y``, ``z = -D * depth_unit``
+(docs/architecture.md, shared GelSight README).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from routing.errors import TactileError
+from routing.tactile.params import TactileParams
+
+
+@lru_cache(maxsize=16)
+def _grid(shape: tuple[int, int], gel_size_m: tuple[float, float],
+          stride: int) -> tuple[np.ndarray, np.ndarray]:
+    rows = np.arange(0, shape[0], stride)
+    cols = np.arange(0, shape[1], stride)
+    x_m = (0.5 - rows / shape[0]) * gel_size_m[0]
+    y_m = (-0.5 + cols / shape[1]) * gel_size_m[1]
+    xx, yy = np.meshgrid(x_m, y_m, indexing="ij")
+    xx.setflags(write=False)
+    yy.setflags(write=False)
+    return xx, yy
+
+
+def pixel_to_sensor_xy(rows: np.ndarray, cols: np.ndarray, params: TactileParams) -> np.ndarray:
+    """(N, 2) sensor-frame (x, y) in metres of pixel coordinates (row, col), floats allowed."""
+    x_m = (0.5 - np.asarray(rows, dtype=float) / params.image_shape[0]) * params.gel_size_m[0]
+    y_m = (-0.5 + np.asarray(cols, dtype=float) / params.image_shape[1]) * params.gel_size_m[1]
+    return np.stack([x_m, y_m], axis=-1)
+
+
+def depth_to_points(depth: np.ndarray, mask: np.ndarray, params: TactileParams,
+                    stride: int | None = None) -> np.ndarray:
+    """Contact points (N, 3), m, in the sensor frame: pixels of ``mask`` every ``stride`` px.
+
+    ``depth`` is the full-resolution depth image in depth units, ``mask`` a boolean (or
+    non-zero) array of the same shape. ``stride`` defaults to ``params.point_stride_px``.
+    """
+    s = params.point_stride_px if stride is None else int(stride)
+    if depth.shape != tuple(params.image_shape) or mask.shape != depth.shape:
+        raise TactileError(f"depth {depth.shape} and mask {mask.shape} must both be {params.image_shape}")
+    xx, yy = _grid(tuple(params.image_shape), tuple(params.gel_size_m), s)
+    sel = mask[::s, ::s].astype(bool, copy=False)
+    out = np.empty((int(np.count_nonzero(sel)), 3))
+    out[:, 0] = xx[sel]
+    out[:, 1] = yy[sel]
+    out[:, 2] = depth[::s, ::s][sel]
+    out[:, 2] *= -params.depth_unit_m
+    return out
+
+
+def transform_points(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """Apply a 4x4 homogeneous pose to (N, 3) points: ``R @ p + t`` for each row."""
+    return points @ pose[:3, :3].T + pose[:3, 3]
+
+
+def check_pose(pose: np.ndarray, name: str = "pose_1_in_0") -> np.ndarray:
+    """Validate a 4x4 rigid transform; return it as float64. Raises TactileError."""
+    try:
+        p = np.asarray(pose, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TactileError(f"{name}: expected a 4x4 numeric matrix, got {type(pose).__name__}") from exc
+    if p.shape != (4, 4):
+        raise TactileError(f"{name}: expected shape (4, 4), got {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise TactileError(f"{name}: contains NaN or inf")
+    r = p[:3, :3]
+    if not np.allclose(r @ r.T, np.eye(3), atol=1e-3) or np.linalg.det(r) < 0:
+        raise TactileError(f"{name}: the upper-left 3x3 block is not a rotation matrix")
+    if not np.allclose(p[3], [0.0, 0.0, 0.0, 1.0]):
+        raise TactileError(f"{name}: last row must be [0, 0, 0, 1], got {p[3].tolist()}")
+    return p
+
+
+def pose_at_x0(axis: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """[px, py, pz, rx, ry, rz] of a line (unit ``axis`` through ``point``) where it crosses x = 0.
+
+    px = 0, rx = 0, ry = -atan2(axis_z, hypot(axis_x, axis_y)), rz = atan2(axis_y, axis_x);
+    the axis is taken with axis_x > 0. Metres and radians, sensor 0's frame.
+    """
+    a = np.asarray(axis, dtype=float)
+    if a[0] < 0:
+        a = -a
+    p = np.asarray(point, dtype=float)
+    t = -p[0] / a[0] if abs(a[0]) > 1e-12 else 0.0
+    crossing = p + t * a
+    ry = -np.arctan2(a[2], np.hypot(a[0], a[1]))
+    rz = np.arctan2(a[1], a[0])
+    return np.array([0.0, crossing[1], crossing[2], 0.0, ry, rz])
