@@ -309,6 +309,9 @@ class SkillSpec:
         if not self.name.isidentifier():
             raise ConfigError(f"{where}: the name must be an identifier")
         names = [p.name for p in self.params] + [p.name for p in self.inputs + self.outputs]
+        reserved = {"name", "behaviour_class_name", "child", "children"} & set(names)
+        if reserved:
+            raise ConfigError(f"{where}: reserved names cannot be params/ports: {sorted(reserved)}")
         dup = {n for n in names if names.count(n) > 1}
         if dup:
             raise ConfigError(f"{where}: names used twice among params/ports: {sorted(dup)}")
