@@ -1,0 +1,391 @@
+"""MuJoCo implementation of the backend interface, and the sim-only ground truth.
+
+:func:`create` builds the world of a :class:`routing.scene.SceneConfig` (robot + table +
+cable + fixtures), lets the cable settle, and returns a
+:class:`routing.backend.BackendBundle` whose ``backend`` is a :class:`SimBackend` and whose
+``ground_truth`` is a :class:`SimGroundTruth` (a separate object: the backend keeps no
+public reference to it, so skills, which only get the backend, cannot reach it).
+
+Timing: one :meth:`SimBackend.step` is one control cycle of ``1 / control_rate_hz`` s,
+made of ``n_substeps`` physics steps of equal length no longer than ``timestep_s``. Arm
+commands apply from the next cycle. Hand commands are limited to the LEAP Hand's 90 Hz:
+a command that arrives before the next 90 Hz slot is deferred to it (newest wins).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from routing.backend import (
+    ARM_JOINT_NAMES,
+    HAND_COMMAND_RATE_HZ,
+    HAND_JOINT_NAMES,
+    Backend,
+    BackendBundle,
+    CommandReport,
+    JointLimits,
+    JointState,
+    SafePolicy,
+    TactileFrame,
+)
+from routing.errors import BackendError, ConfigError
+from routing.scene import SceneConfig, default_scene
+from sim.cable import between_pads
+from sim.fixtures import seated
+from sim.tactile_placeholder import PlaceholderTactile, TactileSource, sensor_poses_w
+from sim.world import DEFAULT_TIMESTEP_S, World, build_world, cable_vertices
+
+log = logging.getLogger(__name__)
+
+#: Hand posture of make_safe("open") (index and thumb straight), rad.
+HAND_OPEN_Q_RAD = np.zeros(len(HAND_JOINT_NAMES))
+#: Time the cable is left to settle on the table before t = 0, s.
+DEFAULT_SETTLE_S = 0.3
+
+
+def _as_vector(q: Any, n: int, what: str) -> np.ndarray:
+    try:
+        arr = np.asarray(q, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise BackendError(f"{what}: expected {n} joint positions in rad, got {q!r}") from exc
+    if arr.shape != (n,):
+        raise BackendError(f"{what}: expected {n} joint positions in rad, got shape "
+                           f"{np.shape(q)}")
+    if not np.isfinite(arr).all():
+        raise BackendError(f"{what}: joint positions must be finite, got {arr.tolist()}")
+    return arr
+
+
+class SimBackend(Backend):
+    """The robot, cable and sensors simulated in MuJoCo. See the module docstring."""
+
+    name = "sim"
+
+    def __init__(self, world: World, *, control_rate_hz: float = 90.0, realtime: bool = False,
+                 timestep_s: float = DEFAULT_TIMESTEP_S, tactile: TactileSource | None = None,
+                 settle_s: float = DEFAULT_SETTLE_S) -> None:
+        if not world.has_robot:
+            raise BackendError("SimBackend needs a world with the robot (build_world(robot=True))")
+        if not (1.0 <= control_rate_hz <= 1000.0):
+            raise BackendError(f"control_rate_hz={control_rate_hz:g} is out of range; "
+                               f"valid: 1 .. 1000 Hz")
+        from sim.robot import joint_limits, robot_index
+
+        self.world = world
+        self.model = world.model
+        self.data = world.make_data()
+        self._idx = robot_index(self.model)
+        self._limits = joint_limits(self.model)
+        self._period = 1.0 / control_rate_hz
+        self.n_substeps = max(1, math.ceil(self._period / timestep_s - 1e-9))
+        self.model.opt.timestep = self._period / self.n_substeps
+        self._realtime = realtime
+        self._tactile = tactile if tactile is not None else PlaceholderTactile()
+        self._hand_period = 1.0 / HAND_COMMAND_RATE_HZ
+        self._hand_last_t = -math.inf
+        self._hand_pending: np.ndarray | None = None
+        self._warned: set[str] = set()
+        self._observers: list = []
+        self.stats = {"clipped_commands": 0, "deferred_hand_commands": 0, "steps": 0}
+        self._arm_dofs = self._idx.dof_adr[:6]
+        self._hand_dofs = self._idx.dof_adr[6:]
+        # initial targets = home positions; let the cable settle, then start the clock at 0
+        self.data.ctrl[self._idx.actuator_id] = self.data.qpos[self._idx.qpos_adr]
+        for _ in range(int(round(settle_s / self.model.opt.timestep))):
+            mujoco.mj_step(self.model, self.data)
+        self.data.time = 0.0
+        self._wall0 = time.perf_counter()
+        self._check_finite("settling")
+
+    # ----------------------------------------------------------------- Backend interface
+    @property
+    def control_period_s(self) -> float:
+        """Duration of one control cycle, s."""
+        return self._period
+
+    def time_s(self) -> float:
+        """Simulated time, s (0 after settling)."""
+        return float(self.data.time)
+
+    def step(self) -> None:
+        """Advance one control cycle (``n_substeps`` physics steps)."""
+        if self._hand_pending is not None and self._hand_slot_open():
+            self._apply_hand(self._hand_pending)
+            self._hand_pending = None
+        for _ in range(self.n_substeps):
+            mujoco.mj_step(self.model, self.data)
+        self.stats["steps"] += 1
+        self._check_finite("step")
+        t = float(self.data.time)
+        self._tactile.update(self.model, self.data, t)
+        for obs in self._observers:
+            obs(t)
+        if self._realtime:
+            lag = t - (time.perf_counter() - self._wall0)
+            if lag > 0:
+                time.sleep(lag)
+
+    def arm_state(self) -> JointState:
+        """Arm joints joint_1..joint_6, rad and rad/s."""
+        return JointState(positions_rad=self.data.qpos[self._idx.qpos_adr[:6]].copy(),
+                          velocities_rad_s=self.data.qvel[self._arm_dofs].copy(),
+                          stamp_s=self.time_s())
+
+    def hand_state(self) -> JointState:
+        """Hand joints in HAND_JOINT_NAMES order, rad and rad/s."""
+        return JointState(positions_rad=self.data.qpos[self._idx.qpos_adr[6:]].copy(),
+                          velocities_rad_s=self.data.qvel[self._hand_dofs].copy(),
+                          stamp_s=self.time_s())
+
+    def command_arm(self, q_rad: np.ndarray) -> CommandReport:
+        """Arm position targets (6,), rad; clipped to the joint limits (reported)."""
+        q = _as_vector(q_rad, 6, "command_arm")
+        q, clipped = self._clip(q, ARM_JOINT_NAMES)
+        self.data.ctrl[self._idx.actuator_id[:6]] = q
+        return CommandReport(commanded_rad=q.copy(), clipped=clipped)
+
+    def command_hand(self, q_rad: np.ndarray) -> CommandReport:
+        """Hand position targets (8,), rad; clipped; applied at most at 90 Hz (else deferred)."""
+        q = _as_vector(q_rad, len(HAND_JOINT_NAMES), "command_hand")
+        q, clipped = self._clip(q, HAND_JOINT_NAMES)
+        if self._hand_slot_open():
+            self._apply_hand(q)
+            self._hand_pending = None
+            return CommandReport(commanded_rad=q.copy(), clipped=clipped)
+        self._hand_pending = q
+        self.stats["deferred_hand_commands"] += 1
+        return CommandReport(commanded_rad=q.copy(), clipped=clipped, deferred=True)
+
+    def tactile(self) -> tuple[TactileFrame, TactileFrame]:
+        """Newest frames of sensor 0 (index) and 1 (thumb) from the tactile source."""
+        return self._tactile.frames(self.model, self.data, self.time_s())
+
+    def joint_limits(self) -> JointLimits:
+        """Limits of the 14 robot joints (ROBOT_JOINT_NAMES order)."""
+        return self._limits
+
+    def robot_model_path(self) -> Path:
+        """The robot MJCF (``sim.robot.ROBOT_XML``)."""
+        from sim.robot import ROBOT_XML
+
+        return Path(ROBOT_XML)
+
+    def make_safe(self, policy: SafePolicy = "hold") -> None:
+        """Hold the arm where it is; open the hand ("open") or keep its targets ("hold")."""
+        if policy not in ("open", "hold"):
+            raise BackendError(f"make_safe: unknown policy {policy!r}; valid: hold, open")
+        self.data.ctrl[self._idx.actuator_id[:6]] = self.data.qpos[self._idx.qpos_adr[:6]]
+        if policy == "open":
+            q, _ = self._limits.clip(HAND_OPEN_Q_RAD, HAND_JOINT_NAMES)
+            self._apply_hand(q)
+        self._hand_pending = None
+
+    def close(self) -> None:
+        """Drop observers (the MuJoCo objects are freed with the backend)."""
+        self._observers.clear()
+
+    # ----------------------------------------------------------------- sim extras
+    @property
+    def tactile_source(self) -> TactileSource:
+        """The tactile source in use (placeholder or GelSight simulation)."""
+        return self._tactile
+
+    def render_rgb(self, width: int = 640, height: int = 480, camera: str | int | None = None
+                   ) -> np.ndarray:
+        """(height, width, 3) uint8 image of the scene; BackendError without OpenGL/EGL."""
+        if camera is None:
+            camera = "overview"
+        if isinstance(camera, str) and mujoco.mj_name2id(
+                self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+            names = [self.model.camera(i).name for i in range(self.model.ncam)]
+            raise BackendError(f"render_rgb: unknown camera {camera!r}; valid: "
+                               f"{', '.join(sorted(n for n in names if n)) or '(none)'}")
+        try:
+            renderer = self.__dict__.get("_renderer")
+            if renderer is None or renderer.width != width or renderer.height != height:
+                renderer = mujoco.Renderer(self.model, height=height, width=width)
+                self.__dict__["_renderer"] = renderer
+            renderer.update_scene(self.data, camera=camera)
+            return renderer.render().copy()
+        except Exception as exc:  # noqa: BLE001 - GL errors come in many types
+            gl = os.environ.get("MUJOCO_GL", "(unset)")
+            raise BackendError(
+                f"render_rgb: no OpenGL context ({type(exc).__name__}: {exc}); MUJOCO_GL={gl}. "
+                f"Headless: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri and set "
+                f"MUJOCO_GL=egl") from exc
+
+    def launch_viewer(self) -> None:
+        """Open MuJoCo's interactive viewer on the live simulation (blocks until closed)."""
+        require_display()
+        import mujoco.viewer
+
+        mujoco.viewer.launch(self.model, self.data)
+
+    # ----------------------------------------------------------------- internals
+    def _clip(self, q: np.ndarray, names: tuple[str, ...]) -> tuple[np.ndarray, tuple[str, ...]]:
+        out, clipped = self._limits.clip(q, names)
+        if clipped:
+            self.stats["clipped_commands"] += 1
+            for n in clipped:
+                if n not in self._warned:
+                    self._warned.add(n)
+                    i = self._limits.names.index(n)
+                    log.warning("joint %s: command %.4f rad is outside [%.4f, %.4f] rad; clipped "
+                                "(warned once per joint)", n, q[names.index(n)],
+                                self._limits.lower_rad[i], self._limits.upper_rad[i])
+        return out, clipped
+
+    def _hand_slot_open(self) -> bool:
+        return self.time_s() >= self._hand_last_t + self._hand_period - 1e-9
+
+    def _apply_hand(self, q: np.ndarray) -> None:
+        self.data.ctrl[self._idx.actuator_id[6:]] = q
+        self._hand_last_t = self.time_s()
+
+    def _check_finite(self, where: str) -> None:
+        if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
+            raise BackendError(f"simulation diverged (NaN/inf state) during {where} at "
+                               f"t={self.time_s():.4f} s")
+
+
+def require_display() -> None:
+    """BackendError unless a display for an interactive window is available."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                 or os.environ.get("WAYLAND_DISPLAY")):
+        raise BackendError("no display: DISPLAY and WAYLAND_DISPLAY are unset, so the MuJoCo "
+                           "viewer cannot open a window (use render_rgb with MUJOCO_GL=egl "
+                           "for off-screen images)")
+
+
+class SimGroundTruth:
+    """Simulation truth for metrics and tests (implements routing.backend.GroundTruth)."""
+
+    def __init__(self, backend: SimBackend) -> None:
+        self._world = backend.world
+        self._data = backend.data
+        self._model = backend.model
+        self._radius = backend.world.scene.cable.material.radius_m
+        self._period = backend.control_period_s
+        self._s_min = math.inf
+        self._s_max = -math.inf
+        self._t_between = 0.0
+        self._steps = 0
+        self._ever_seated: set[str] = set()
+        self._vmax = 0.0
+        backend._observers.append(self._observe)
+
+    def cable_vertices_w(self) -> np.ndarray:
+        """(N, 3) cable vertex positions in W, m, from the clamped end."""
+        return cable_vertices(self._world, self._data)
+
+    def _between(self) -> tuple[bool, float]:
+        ok, _, s = between_pads(self.cable_vertices_w(), sensor_poses_w(self._model, self._data),
+                                self._radius)
+        return ok, s
+
+    def grasp_arc_length_m(self) -> float | None:
+        """Arc length (m) from the clamped end to the cable point closest to the midpoint of the
+        two sensor frames; None when that point is not between the pads."""
+        ok, s = self._between()
+        return s if ok else None
+
+    def cable_between_pads(self) -> bool:
+        """True when the cable passes between the two gel pads (see sim.cable.between_pads)."""
+        return self._between()[0]
+
+    def seated_in_fixture(self, fixture: str) -> bool:
+        """True when the cable is in the named fixture's slot below its lips; the clamp
+        ("clamp" or the clamp's name) is seated while its pinned end is in place."""
+        scene = self._world.scene
+        if fixture == scene.clamp.name:
+            p = self.cable_vertices_w()[0]
+            return bool(np.hypot(*(p[:2] - np.asarray(scene.clamp.position_m))) < 1e-3)
+        if fixture not in self._world.clips:
+            raise ConfigError(f"unknown fixture {fixture!r}; valid: "
+                              f"{', '.join(sorted(scene.fixture_names()))}")
+        return seated(self._world.clips[fixture], self.cable_vertices_w(), self._radius)
+
+    def metrics(self) -> dict[str, Any]:
+        """Episode metrics: arc-length range reached between the pads (m), time between the
+        pads (s), seated fixtures now and ever, max cable vertex speed (m/s), sim time (s)."""
+        scene = self._world.scene
+        return {
+            "sim_time_s": float(self._data.time),
+            "grasp_arc_length_min_m": None if self._s_min == math.inf else self._s_min,
+            "grasp_arc_length_max_m": None if self._s_max == -math.inf else self._s_max,
+            "time_between_pads_s": self._t_between,
+            "fraction_between_pads": self._t_between / max(self._steps * self._period, 1e-12),
+            "cable_between_pads": self.cable_between_pads(),
+            "seated_fixtures": sorted(f.name for f in scene.fixtures
+                                      if self.seated_in_fixture(f.name)),
+            "ever_seated_fixtures": sorted(self._ever_seated),
+            "max_cable_speed_m_s": self._vmax,
+            "cable_preset": scene.cable.preset,
+            "cable_length_m": scene.cable.length_m,
+        }
+
+    def _observe(self, t_s: float) -> None:
+        self._steps += 1
+        ok, s = self._between()
+        if ok:
+            self._t_between += self._period
+            self._s_min = min(self._s_min, s)
+            self._s_max = max(self._s_max, s)
+        for f in self._world.clips:
+            if f not in self._ever_seated and self.seated_in_fixture(f):
+                self._ever_seated.add(f)
+        adr = self._model.flex_vertadr[self._world.flex_id]
+        num = self._model.flex_vertnum[self._world.flex_id]
+        bodies = self._model.flex_vertbodyid[adr:adr + num]
+        v = np.linalg.norm(self._data.cvel[bodies, 3:], axis=1)
+        self._vmax = max(self._vmax, float(v.max()))
+
+
+def create(scene: SceneConfig | None = None, seed: int = 0, control_rate_hz: float = 90.0,
+           realtime: bool = False, *, timestep_s: float = DEFAULT_TIMESTEP_S,
+           tactile: str | TactileSource = "placeholder", settle_s: float = DEFAULT_SETTLE_S,
+           **kw: Any) -> BackendBundle:
+    """Build the simulated world and return BackendBundle(SimBackend, SimGroundTruth).
+
+    ``seed`` seeds the random cable shape when the scene's cable has ``shape: random`` and
+    no explicit seed was given (seed 0). ``tactile`` is "placeholder" or a TactileSource.
+    """
+    if kw:
+        raise BackendError(f"sim backend: unknown option(s) {', '.join(sorted(kw))}; valid: "
+                           f"control_rate_hz, realtime, scene, seed, settle_s, tactile, timestep_s")
+    scene = scene or default_scene()
+    if not isinstance(scene, SceneConfig):
+        raise BackendError(f"sim backend: scene must be a SceneConfig, got {type(scene).__name__}")
+    if scene.cable.shape == "random" and scene.cable.seed == 0 and seed:
+        from dataclasses import replace
+
+        scene = replace(scene, cable=replace(scene.cable, seed=int(seed)))
+    if isinstance(tactile, str):
+        if tactile != "placeholder":
+            raise BackendError(f"sim backend: unknown tactile source {tactile!r}; valid: "
+                               f"placeholder (or pass a TactileSource object)")
+        source: TactileSource = PlaceholderTactile()
+    elif isinstance(tactile, TactileSource):
+        source = tactile
+    else:
+        raise BackendError(f"sim backend: tactile must be 'placeholder' or a TactileSource, got "
+                           f"{type(tactile).__name__}")
+    world = build_world(scene, robot=True, timestep_s=timestep_s)
+    backend = SimBackend(world, control_rate_hz=control_rate_hz, realtime=realtime,
+                         timestep_s=timestep_s, tactile=source, settle_s=settle_s)
+    truth = SimGroundTruth(backend)
+    info = {"backend": "sim", "scene": scene.name, "n_cable_vertices": scene.cable.n_vertices,
+            "timestep_s": backend.model.opt.timestep, "n_substeps": backend.n_substeps,
+            "control_rate_hz": control_rate_hz, "tactile": getattr(source, "name",
+                                                                   type(source).__name__),
+            "compile_s": world.compile_s}
+    return BackendBundle(backend=backend, ground_truth=truth, info=info)

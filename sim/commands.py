@@ -1,0 +1,171 @@
+"""``routing sim ...`` and ``routing bench sim`` commands (wired in routing/cli.py).
+
+- ``routing sim view [--scene FILE] [--preset NAME] [--shape straight|random] [--seed N]
+  [--no-robot]``: MuJoCo's interactive viewer on a scene; says clearly when there is no display.
+- ``routing bench sim [--seconds S] [--timestep-s DT] [--json]``: real-time factor of the
+  default scene with the robot holding its home posture.
+
+``record_*`` (``routing tactile record``) and ``bench_tactile_*`` (``routing bench
+tactile-sim``) belong to the GelSight simulation and are added below by its author.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from routing.errors import ConfigError
+from routing.scene import CABLE_SHAPES, DLO_PRESETS, SceneConfig, default_scene, parse_scene
+
+
+def load_scene_file(path: str | Path) -> SceneConfig:
+    """Scene from a YAML file: either a scene mapping or a tree file with a ``scene:`` key."""
+    import yaml
+
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"--scene: no such file {str(p)!r}")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{p}: not valid YAML: {exc}") from exc
+    if isinstance(data, dict) and "scene" in data:
+        data = data["scene"]
+    if data is None:
+        data = {}
+    return parse_scene(data, source=str(p))
+
+
+def _scene_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scene", metavar="FILE", help="YAML scene (or tree file with scene:)")
+    parser.add_argument("--preset", choices=sorted(DLO_PRESETS), help="cable preset")
+    parser.add_argument("--shape", choices=CABLE_SHAPES, help="initial cable shape")
+    parser.add_argument("--seed", type=int, help="seed of the random cable shape")
+    parser.add_argument("--length-m", type=float, help="cable length, m")
+
+
+def _scene_from_args(args: argparse.Namespace) -> SceneConfig:
+    scene = load_scene_file(args.scene) if args.scene else default_scene()
+    over: dict = {}
+    if args.preset:
+        over["preset"] = args.preset
+    if args.shape:
+        over["shape"] = args.shape
+    if args.seed is not None:
+        over["seed"] = args.seed
+    if args.length_m is not None:
+        over["length_m"] = args.length_m
+    if over:
+        cable = {"preset": over.get("preset", scene.cable.preset
+                                    if scene.cable.preset in DLO_PRESETS else "usb"),
+                 "length_m": over.get("length_m", scene.cable.length_m),
+                 "shape": over.get("shape", scene.cable.shape),
+                 "seed": over.get("seed", scene.cable.seed)}
+        base = parse_scene({"cable": cable, "clamp": {"position_m": list(scene.clamp.position_m),
+                                                      "yaw_rad": scene.clamp.yaw_rad}},
+                           source="command line")
+        scene = replace(scene, cable=base.cable)
+    return scene
+
+
+# ----------------------------------------------------------------------- routing sim view
+
+def view_configure(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``routing sim view``."""
+    _scene_args(parser)
+    parser.add_argument("--no-robot", action="store_true", help="scene without the robot")
+
+
+def view_main(args: argparse.Namespace) -> int:
+    """Open the MuJoCo viewer on the scene (exit 2 with a message when there is no display)."""
+    from sim.backend import require_display
+
+    scene = _scene_from_args(args)
+    require_display()
+    import mujoco
+    import mujoco.viewer
+
+    from sim.world import build_world
+
+    world = build_world(scene, robot=not args.no_robot)
+    data = world.make_data()
+    if not args.no_robot:
+        from sim.robot import robot_index
+
+        idx = robot_index(world.model)
+        data.ctrl[idx.actuator_id] = data.qpos[idx.qpos_adr]
+    print(f"routing sim view: scene {scene.name!r}, cable {scene.cable.preset} "
+          f"{scene.cable.length_m:g} m ({scene.cable.n_vertices} vertices), "
+          f"{len(scene.fixtures)} fixture(s); close the window to exit")
+    mujoco.viewer.launch(world.model, data)
+    return 0
+
+
+# ----------------------------------------------------------------------- routing bench sim
+
+def bench_sim_configure(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``routing bench sim``."""
+    parser.add_argument("--seconds", type=float, default=10.0, help="simulated time, s")
+    parser.add_argument("--timestep-s", type=float, default=None,
+                        help="max physics step, s (default: the backend's)")
+    parser.add_argument("--control-rate-hz", type=float, default=90.0)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    _scene_args(parser)
+
+
+def bench_sim(scene: SceneConfig | None = None, seconds: float = 10.0,
+              timestep_s: float | None = None, control_rate_hz: float = 90.0) -> dict:
+    """Run ``seconds`` of the scene with the robot commanded to hold home; return timings."""
+    from sim.backend import create
+
+    if not (0.1 <= seconds <= 600):
+        raise ConfigError(f"--seconds {seconds:g} is out of range; valid: 0.1 .. 600")
+    opts = {} if timestep_s is None else {"timestep_s": timestep_s}
+    t0 = time.perf_counter()
+    bundle = create(scene, control_rate_hz=control_rate_hz, **opts)
+    build_s = time.perf_counter() - t0
+    be = bundle.backend
+    q = be.robot_q()
+    n = int(round(seconds / be.control_period_s))
+    ncon = 0
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    for _ in range(n):
+        be.command_arm(q[:6])
+        be.command_hand(q[6:])
+        be.step()
+        be.tactile()
+        ncon = max(ncon, be.data.ncon)
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    sim_s = be.time_s()
+    return {
+        "sim_s": sim_s, "wall_s": wall, "cpu_s": cpu,
+        "real_time_factor": sim_s / wall, "real_time_factor_cpu": sim_s / cpu,
+        "timestep_s": be.model.opt.timestep, "n_substeps": be.n_substeps,
+        "control_rate_hz": control_rate_hz, "cable_vertices": bundle.info["n_cable_vertices"],
+        "nv": be.model.nv, "max_contacts": ncon, "build_s": build_s,
+        "tactile": bundle.info["tactile"],
+    }
+
+
+def bench_sim_main(args: argparse.Namespace) -> int:
+    """Print the real-time factor of the default scene (robot holding home)."""
+    scene = _scene_from_args(args)
+    res = bench_sim(scene, args.seconds, args.timestep_s, args.control_rate_hz)
+    if args.json:
+        print(json.dumps(res))
+    else:
+        print(f"sim {res['sim_s']:.2f} s in {res['wall_s']:.2f} s wall ({res['cpu_s']:.2f} s CPU): "
+              f"real-time factor {res['real_time_factor']:.2f} (CPU {res['real_time_factor_cpu']:.2f})"
+              f"; {res['cable_vertices']} cable vertices, timestep {res['timestep_s'] * 1e3:.3f} ms "
+              f"x {res['n_substeps']} per {1e3 / res['control_rate_hz']:.2f} ms cycle, nv "
+              f"{res['nv']}, up to {res['max_contacts']} contacts, tactile {res['tactile']}, "
+              f"build {res['build_s']:.2f} s")
+    return 0
+
+
+# ----------------------------------------------------------------------- reserved
+# record_configure / record_main           (routing tactile record)      -> GelSight sim author
+# bench_tactile_configure / bench_tactile_main (routing bench tactile-sim) -> GelSight sim author
