@@ -340,7 +340,8 @@ class _Loader:
         walked = [root]
         for part in parts[1:]:
             nxt, ok = self._step(cur, part)
-            if not ok and root == "scene" and self.scene_obj is not None and len(walked) == 1:
+            if not ok and root == "scene" and self.scene_obj is not None:
+                # values the scene gets from presets/defaults (e.g. cable.material.diameter_m)
                 nxt, ok = self._walk_obj(self.scene_obj, parts[1:])
                 if ok:
                     return nxt
@@ -356,10 +357,16 @@ class _Loader:
 
     @staticmethod
     def _step(cur: Any, part: str) -> tuple[Any, bool]:
+        """One step of a reference path: mapping key, list index, or the list item whose
+        ``name`` is ``part`` (``scene.fixtures.clip_a.position_m``)."""
         if isinstance(cur, dict) and part in cur:
             return cur[part], True
-        if isinstance(cur, list) and part.isdigit() and int(part) < len(cur):
-            return cur[int(part)], True
+        if isinstance(cur, list):
+            if part.isdigit() and int(part) < len(cur):
+                return cur[int(part)], True
+            for item in cur:
+                if isinstance(item, dict) and item.get("name") == part:
+                    return item, True
         return None, False
 
     @staticmethod
@@ -368,12 +375,23 @@ class _Loader:
         for part in parts:
             if isinstance(cur, dict) and part in cur:
                 cur = cur[part]
-            elif hasattr(cur, part):
+            elif isinstance(cur, (list, tuple)):
+                if part.isdigit() and int(part) < len(cur):
+                    cur = cur[int(part)]
+                else:
+                    match = [x for x in cur if getattr(x, "name", None) == part]
+                    if not match:
+                        return None, False
+                    cur = match[0]
+            elif not part.startswith("_") and hasattr(cur, part) and not callable(
+                    getattr(cur, part)):
                 cur = getattr(cur, part)
             else:
                 return None, False
         if isinstance(cur, tuple):
             cur = list(cur)
+        if hasattr(cur, "__dataclass_fields__"):
+            return None, False  # a whole sub-config is not a parameter value
         return cur, True
 
     # ---- blackboard keys
@@ -617,7 +635,7 @@ class _Loader:
             value = self.resolve(node.value["value"], ctx) if "value" in node.value else None
         elif isinstance(node, YScalar) and isinstance(node.value, str):
             text = node.value.strip()
-            mm = re.match(r"^(not\s+)?(\{[^}]*\})\s*(?:(==|!=|<=|>=|<|>)\s*(.+))?$", text)
+            mm = re.match(r"^(not\s+)?(\{[^}]*\})\s*(?:(==|!=|<=|>=|<|>)\s*([^\s=<>!].*))?$", text)
             if not mm or (mm.group(1) and mm.group(3)):
                 raise _err(node.mark, f"bad guard condition {text!r}; write '{{key}}', "
                                       "'not {key}' or '{key} OP value' with OP one of "
@@ -814,7 +832,7 @@ class _Loader:
         out = []
         for item in node.value:
             if isinstance(item, YScalar) and isinstance(item.value, str):
-                mm = re.match(r"^\s*([A-Za-z_][\w.\-]*)\s*(==|!=|<=|>=|<|>)\s*(.+?)\s*$",
+                mm = re.match(r"^\s*([A-Za-z_][\w.\-]*)\s*(==|!=|<=|>=|<|>)\s*([^\s=<>!].*?)\s*$",
                               item.value)
                 if not mm:
                     raise _err(item.mark, f"bad criterion {item.value!r}; write 'METRIC OP VALUE' "

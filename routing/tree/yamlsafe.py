@@ -220,7 +220,8 @@ def load_yaml_text(text: str, file: str = "<string>") -> YNode:
         raise ConfigError(f"{file}:1:1: invalid YAML: {exc}") from None
     except RecursionError:
         raise ConfigError(f"{file}:1:1: nesting too deep") from None
-    documents = [d for d in documents if d is not None]
+    documents = [d for d in documents if d is not None and not (
+        isinstance(d, ScalarNode) and d.tag == "tag:yaml.org,2002:null" and d.value in ("", "~"))]
     if not documents:
         raise ConfigError(f"{file}:1:1: file is empty (expected a YAML mapping with a 'tree:' key)")
     if len(documents) > 1:

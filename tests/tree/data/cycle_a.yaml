@@ -1,0 +1,4 @@
+tree:
+  sequence:
+    - skill: Counter
+    - include: cycle_b.yaml

@@ -1,0 +1,3 @@
+tree:
+  sequence:
+    - include: cycle_a.yaml

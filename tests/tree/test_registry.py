@@ -1,0 +1,158 @@
+"""Skill registration: typed parameters with units, defaults, ranges; ports; errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import py_trees
+import pytest
+from py_trees.common import Status
+
+from routing.errors import ConfigError
+from routing.tree.registry import (
+    Param,
+    Port,
+    Skill,
+    SkillSpec,
+    get_skill,
+    load_skills,
+    register_skill,
+    unregister_skill,
+)
+
+
+def test_float_with_units_converts_to_the_declared_unit():
+    p = Param("distance_m", "float", unit="m", min=0.0, max=2.0)
+    assert p.coerce(0.3, "w") == 0.3
+    assert p.coerce("30 cm", "w") == pytest.approx(0.3)
+    assert p.coerce("250mm", "w") == pytest.approx(0.25)
+    assert p.coerce(1, "w") == 1.0 and isinstance(p.coerce(1, "w"), float)
+    assert Param("a", "float", unit="rad").coerce("90 deg", "w") == pytest.approx(np.pi / 2)
+    assert Param("t", "float", unit="s").coerce("200 ms", "w") == pytest.approx(0.2)
+    assert Param("v", "float", unit="m/s").coerce("5 mm/s", "w") == pytest.approx(0.005)
+
+
+def test_wrong_unit_lists_the_accepted_units():
+    p = Param("distance_m", "float", unit="m")
+    with pytest.raises(ConfigError, match=r"^w: unit 's' is not a length unit; accepted: m, cm, mm"):
+        p.coerce("3 s", "w")
+    with pytest.raises(ConfigError, match=r"expected a number in m"):
+        p.coerce("far", "w")
+    with pytest.raises(ConfigError, match=r"expected a number in m"):
+        p.coerce(True, "w")
+
+
+def test_range_and_choices():
+    p = Param("force_n", "float", unit="N", min=0.0, max=5.0)
+    with pytest.raises(ConfigError, match=r"7 N is above the maximum 5 N \(range \[0, 5 N\]\)"):
+        p.coerce(7, "w")
+    with pytest.raises(ConfigError, match=r"-1 N is below the minimum 0 N"):
+        p.coerce(-1.0, "w")
+    c = Param("mode", "str", choices=("rigid", "follow"))
+    assert c.coerce("follow", "w") == "follow"
+    with pytest.raises(ConfigError, match=r"'slide' is not allowed; valid: follow, rigid"):
+        c.coerce("slide", "w")
+
+
+def test_int_bool_vector_pose():
+    assert Param("n", "int").coerce("4", "w") == 4
+    with pytest.raises(ConfigError, match="expected an integer"):
+        Param("n", "int").coerce(2.5, "w")
+    assert Param("b", "bool").coerce("true", "w") is True
+    with pytest.raises(ConfigError, match="expected true or false"):
+        Param("b", "bool").coerce(1, "w")
+    v = Param("p", "vector", unit="m", length=3, min=-1, max=1).coerce([0.1, 0, 0.2], "w")
+    assert isinstance(v, np.ndarray) and v.tolist() == [0.1, 0.0, 0.2]
+    with pytest.raises(ConfigError, match="expected 3 numbers, got 2"):
+        Param("p", "vector", length=3).coerce([1, 2], "w")
+    pose = Param("pose", "pose").coerce({"position_m": [0.4, 0.1, 0.2], "rpy_deg": [180, 0, 90]},
+                                        "w")
+    assert pose.shape == (4, 4)
+    assert pose[:3, 3].tolist() == [0.4, 0.1, 0.2]
+    # Rz(90) Ry(0) Rx(180): x axis -> +y, z axis -> -z
+    assert np.allclose(pose[:3, 0], [0, 1, 0], atol=1e-12)
+    assert np.allclose(pose[:3, 2], [0, 0, -1], atol=1e-12)
+    with pytest.raises(ConfigError, match="a 4x4 pose needs a rotation block"):
+        Param("pose", "pose").coerce(np.full((4, 4), 2.0).tolist(), "w")
+
+
+def _spec(**kw) -> SkillSpec:
+    return SkillSpec(name=kw.pop("name", "Tmp"), doc="tmp", **kw)
+
+
+def test_register_rejects_bad_declarations():
+    class BadUnit(Skill):
+        SPEC = _spec(params=(Param("x", "float", unit="furlong"),))
+
+    with pytest.raises(ConfigError, match=r"skill 'Tmp': x: unknown unit 'furlong'; valid:"):
+        register_skill(BadUnit)
+
+    class Reserved(Skill):
+        SPEC = _spec(params=(Param("name", "str", default="a"),))
+
+    with pytest.raises(ConfigError, match="reserved names"):
+        register_skill(Reserved)
+
+    class NoSpec(Skill):
+        pass
+
+    with pytest.raises(ConfigError, match="has no SPEC"):
+        register_skill(NoSpec)
+
+
+def test_two_classes_with_one_name_are_an_error():
+    class A(Skill):
+        SPEC = _spec(name="Twice")
+
+    class B(Skill):
+        SPEC = _spec(name="Twice")
+
+    register_skill(A)
+    try:
+        with pytest.raises(ConfigError, match="skill name 'Twice' is registered twice"):
+            register_skill(B)
+    finally:
+        unregister_skill("Twice")
+
+
+def test_spec_becomes_py_trees_ports_and_params():
+    cls = get_skill("CheckValue")
+    assert set(cls.INPUT_PORTS) == {"value"}
+    assert cls.INPUT_PORTS["value"].data_type is float
+    node = cls(name="c", expected="3 cm")
+    assert node.params == {"expected": pytest.approx(0.03)}
+    with pytest.raises(ConfigError, match="unknown parameter 'expectd' of skill CheckValue"):
+        cls(name="c", expectd=1.0)
+    with pytest.raises(ConfigError, match="missing parameter 'expected'"):
+        cls(name="c")
+    text = cls.SPEC.describe()
+    assert "expected: float [m]" in text and "value: float [m]  (required)" in text
+
+
+def test_an_exception_in_a_skill_is_its_failure():
+    node = get_skill("Raise")(name="r", at_tick=2)
+    node.setup_ports({}, "/")
+    node.tick_once()
+    assert node.status == Status.RUNNING
+    node.tick_once()
+    assert node.status == Status.FAILURE
+    assert node.error == "RuntimeError: boom"
+    assert "Traceback" in node.error_traceback
+
+
+def test_setup_keeps_the_backend():
+    node = get_skill("Counter")(name="c")
+    sentinel = object()
+    node.setup(backend=sentinel)
+    assert node.backend is sentinel
+    assert isinstance(node, py_trees.behaviour.Behaviour)
+
+
+def test_load_skills_returns_the_registry():
+    reg = load_skills()
+    assert "Counter" in reg and reg["Counter"].SPEC.group == "testing"
+
+
+def test_port_defaults_make_an_input_optional():
+    port = Port("speed_m_s", "float", unit="m/s", default=0.01)
+    info = port.info()
+    assert info.has_default and info.default_value == 0.01
