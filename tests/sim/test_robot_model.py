@@ -98,8 +98,10 @@ def test_mujoco_model_has_the_14_named_joints_actuators_and_sites(mj_model):
     assert names == ROBOT_JOINT_NAMES
     assert tuple(mj_model.actuator(i).name for i in range(mj_model.nu)) == ACTUATOR_NAMES
     idx = robot.robot_index(mj_model)
-    # actuator i drives joint i
+    # actuator i drives joint i, its target range is the joint range
     assert np.array_equal(mj_model.actuator_trnid[idx.actuator_id, 0], idx.joint_id)
+    assert np.array_equal(mj_model.actuator_ctrlrange[idx.actuator_id],
+                          mj_model.jnt_range[idx.joint_id])
     assert all(mj_model.site(s).id >= 0 for s in SITE_NAMES)
 
 
@@ -131,10 +133,13 @@ def test_joint_limits_are_the_urdf_limits(reference_urdf, pin_model, urdf_model)
     assert limits.names == ROBOT_JOINT_NAMES
 
 
-def test_home_keyframe_is_the_papers_initial_configuration(mj_model):
+def test_home_keyframe_is_the_papers_initial_configuration(mj_model, pin_model):
     key = mj_model.key(robot.HOME_KEY)
     assert np.allclose(key.qpos, HOME_Q_RAD, atol=1e-9)
     assert np.allclose(key.ctrl, HOME_Q_RAD, atol=1e-9)
+    # pinocchio reads the keyframe as a reference configuration (for the IK)
+    home_pin = pin_model.referenceConfigurations[robot.HOME_KEY]
+    assert np.allclose(home_pin, _pin_q(pin_model, HOME_Q_RAD), atol=1e-9)
     limits = robot.joint_limits(mj_model)
     assert np.all(HOME_Q_RAD >= limits.lower_rad) and np.all(HOME_Q_RAD <= limits.upper_rad)
 
