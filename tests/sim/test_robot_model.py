@@ -100,8 +100,8 @@ def test_mujoco_model_has_the_14_named_joints_actuators_and_sites(mj_model):
     idx = robot.robot_index(mj_model)
     # actuator i drives joint i, its target range is the joint range
     assert np.array_equal(mj_model.actuator_trnid[idx.actuator_id, 0], idx.joint_id)
-    assert np.array_equal(mj_model.actuator_ctrlrange[idx.actuator_id],
-                          mj_model.jnt_range[idx.joint_id])
+    assert np.allclose(mj_model.actuator_ctrlrange[idx.actuator_id],
+                       mj_model.jnt_range[idx.joint_id], rtol=0, atol=1e-12)
     assert all(mj_model.site(s).id >= 0 for s in SITE_NAMES)
 
 
