@@ -131,6 +131,9 @@ def test_joint_limits_are_the_urdf_limits(reference_urdf, pin_model, urdf_model)
     assert np.allclose(limits.torque_nm[6:], HAND_TORQUE_LIMIT_NM)
     assert np.all(limits.torque_nm[6:] < u_eff[6:])
     assert limits.names == ROBOT_JOINT_NAMES
+    # pinocchio reads the same torque limits (joint actuatorfrcrange) as effortLimit
+    v_p = [pin_model.joints[pin_model.getJointId(n)].idx_v for n in ROBOT_JOINT_NAMES]
+    assert np.allclose(pin_model.effortLimit[v_p], limits.torque_nm, atol=1e-12)
 
 
 def test_home_keyframe_is_the_papers_initial_configuration(mj_model, pin_model):

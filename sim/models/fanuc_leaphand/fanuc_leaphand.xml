@@ -34,9 +34,10 @@
 
       <!-- LEAP Hand joints: Dynamixel XC330-M288-T in current-based position mode with zero
            integral gain: tau = kp (q_d - q) - kv qdot, |tau| <= forcerange.
-           kp = HAND_KP_NM_PER_RAD, forcerange = HAND_TORQUE_LIMIT_NM in sim/robot.py. -->
+           kp = HAND_KP_NM_PER_RAD, forcerange = HAND_TORQUE_LIMIT_NM in sim/robot.py. The joints'
+           actuatorfrcrange repeats the limit so that pinocchio reads it as effortLimit. -->
       <default class="hand">
-        <joint damping="0" armature="0.0004" frictionloss="0"/>
+        <joint damping="0" armature="0.0004" frictionloss="0" actuatorfrcrange="-0.35 0.35"/>
         <position kp="2.12" kv="0.08" forcerange="-0.35 0.35" inheritrange="1"/>
       </default>
 
@@ -79,7 +80,7 @@
         <inertial pos="0.0185909590000000 0.0033700950000000 -0.0770907100000000"
                   quat="0.7071067811865476 -0.7071067811865475 0 0" mass="2.39847"
                   diaginertia="0.023317972863 0.019377617871 0.013914152634"/>
-        <joint name="joint_1" class="arm" axis="0 0 1" range="-3.1415926535897931 3.1415926535897931"/>
+        <joint name="joint_1" class="arm" axis="0 0 1" actuatorfrcrange="-224.147 224.147" range="-3.1415926535897931 3.1415926535897931"/>
         <geom class="arm_visual" type="cylinder" size="0.085" fromto="0 0 -0.13 0 0 -0.05"/>
         <geom class="arm_collision" type="cylinder" size="0.085" fromto="0 0 -0.13 0 0 -0.05"/>
         <geom class="arm_visual" type="box" pos="0.03 0 -0.04" size="0.075 0.075 0.04"/>
@@ -91,7 +92,7 @@
           <inertial pos="-0.0071079890000000 -0.1326139250000000 0.0247800790000000"
                     quat="0 0.7071067811865476 -0.7071067811865475 0" mass="7.801869"
                     diaginertia="0.032897173905 0.207036579327 0.188399193896"/>
-          <joint name="joint_2" class="arm" axis="0 0 1" range="-3.1415926535897931 3.1415926535897931"/>
+          <joint name="joint_2" class="arm" axis="0 0 1" actuatorfrcrange="-236.676 236.676" range="-3.1415926535897931 3.1415926535897931"/>
           <geom class="arm_visual" type="capsule" size="0.055" fromto="0 -0.04 0 0 -0.4 0"/>
           <geom class="arm_collision" type="capsule" size="0.055" fromto="0 -0.04 0 0 -0.4 0"/>
 
@@ -100,7 +101,7 @@
             <inertial pos="0.0057931330000000 -0.0059066300000000 -0.0207324280000000"
                       quat="0.7071067811865476 -0.7071067811865475 0 0" mass="2.984721"
                       diaginertia="0.008101947424 0.006869708266 0.007981851348"/>
-            <joint name="joint_3" class="arm" axis="0 0 1" range="-3.1415926535897931 3.1415926535897931"/>
+            <joint name="joint_3" class="arm" axis="0 0 1" actuatorfrcrange="-94.924 94.924" range="-3.1415926535897931 3.1415926535897931"/>
             <geom class="arm_visual" type="cylinder" size="0.06" fromto="0 0 0.075 0 0 -0.075"/>
             <geom class="arm_collision" type="cylinder" size="0.06" fromto="0 0 0.075 0 0 -0.075"/>
             <geom class="arm_visual" type="box" pos="0.035 -0.035 0" size="0.05 0.06 0.055"/>
@@ -110,7 +111,7 @@
               <inertial pos="-0.0002457140000000 0.0028224150000000 -0.2060611280000000"
                         quat="0.7071067811865476 0.7071067811865475 0 0" mass="4.144178"
                         diaginertia="0.052910105926 0.005704618963 0.053150971445"/>
-              <joint name="joint_4" class="arm_wrist" axis="0 0 1"
+              <joint name="joint_4" class="arm_wrist" axis="0 0 1" actuatorfrcrange="-23.900 23.900"
                      range="-3.1415926535897931 3.1415926535897931"/>
               <geom class="arm_visual" type="capsule" size="0.042" fromto="0 0 -0.11 0 0 -0.38"/>
               <geom class="arm_collision" type="capsule" size="0.042" fromto="0 0 -0.11 0 0 -0.38"/>
@@ -119,7 +120,7 @@
                 <inertial pos="0.0000480440000000 -0.0273839680000000 -0.0044381510000000"
                           quat="0.7071067811865476 -0.7071067811865475 0 0" mass="1.87042"
                           diaginertia="0.00247955645 0.002437545307 0.001200343197"/>
-                <joint name="joint_5" class="arm_wrist" axis="0 0 1"
+                <joint name="joint_5" class="arm_wrist" axis="0 0 1" actuatorfrcrange="-13.817 13.817"
                        range="-3.1415926535897931 3.1415926535897931"/>
                 <geom class="arm_visual" type="cylinder" size="0.038" fromto="0 0 0.042 0 0 -0.042"/>
                 <geom class="arm_collision" type="cylinder" size="0.038" fromto="0 0 0.042 0 0 -0.042"/>
@@ -130,7 +131,7 @@
                   <!-- URDF: 0.81 kg at (0 0 0.04) with 0.1 kg m^2; replaced by a 0.81 kg cylinder
                        (r 32 mm, 78 mm long) on the flange axis (README "Masses"). -->
                   <inertial pos="0 -0.024 0" mass="0.81" diaginertia="0.00062 0.00041 0.00062"/>
-                  <joint name="joint_6" class="arm_wrist" axis="0 1 0"
+                  <joint name="joint_6" class="arm_wrist" axis="0 1 0" actuatorfrcrange="-6.861 6.861"
                          range="-3.1415926535897931 3.1415926535897931"/>
                   <geom class="arm_visual" type="cylinder" size="0.032" fromto="0 0.015 0 0 -0.063 0"/>
                   <geom class="arm_collision" type="cylinder" size="0.032" fromto="0 0.015 0 0 -0.063 0"/>
