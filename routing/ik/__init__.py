@@ -1,0 +1,41 @@
+"""Multi-objective inverse kinematics of the arm-hand system (paper eq. 1).
+
+Pure pinocchio + numpy/scipy; never imports MuJoCo or ``sim``.
+
+    kin = RobotKinematics()                       # project MJCF, else the reference URDF
+    objs = [TipPoseInWorld("index", T_w, [100, 100, 100, 1, 1, 1]), ...]
+    res = solve(kin, q0_rad, objs, method="fast")  # or "slsqp" (paper), "dls" (baseline)
+    res.q_rad, res.weighted_error, res.iterations, res.status, res.converged
+"""
+
+from routing.ik.model import RobotKinematics, default_model_path, fk
+from routing.ik.objectives import (
+    FramePoseInFrame,
+    FramePoseInWorld,
+    HandPoseInWorld,
+    Objective,
+    RelativeTipPositionInHand,
+    TipPoseInHand,
+    TipPoseInWorld,
+)
+from routing.ik.solvers import METHODS, IKResult, Problem, solve, solve_dls, solve_fast, solve_sqp
+
+__all__ = [
+    "METHODS",
+    "FramePoseInFrame",
+    "FramePoseInWorld",
+    "HandPoseInWorld",
+    "IKResult",
+    "Objective",
+    "Problem",
+    "RelativeTipPositionInHand",
+    "RobotKinematics",
+    "TipPoseInHand",
+    "TipPoseInWorld",
+    "default_model_path",
+    "fk",
+    "solve",
+    "solve_dls",
+    "solve_fast",
+    "solve_sqp",
+]

@@ -1,0 +1,353 @@
+"""Robot kinematics for the IK: pinocchio on the project MJCF (or any MJCF/URDF).
+
+The model is reduced to the 14 IK variables (:data:`routing.backend.ROBOT_JOINT_NAMES`:
+6 arm, 4 index, 4 thumb); every other joint is locked at 0. Joint vectors passed to and
+returned from this module are always in ``joint_names`` order, rad. World frame W is the
+model's root frame; frame poses are 4x4 homogeneous matrices (m, rad).
+
+This module never imports MuJoCo or ``sim``; it only looks up the *path* of the project
+MJCF through ``importlib.util.find_spec("sim")`` (which does not execute the package).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from routing.backend import HAND_FRAME, ROBOT_JOINT_NAMES, TIP_FRAMES
+from routing.errors import ModelError, choices
+
+#: Location of the project robot model inside the ``sim`` package.
+PROJECT_MJCF_RELATIVE = Path("models") / "fanuc_leaphand" / "fanuc_leaphand.xml"
+#: Frames every model used by the IK must have.
+REQUIRED_FRAMES: tuple[str, ...] = (HAND_FRAME, *TIP_FRAMES)
+
+
+def project_mjcf_path() -> Path | None:
+    """Path of ``sim/models/fanuc_leaphand/fanuc_leaphand.xml`` when it exists, else None."""
+    spec = importlib.util.find_spec("sim")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    for loc in spec.submodule_search_locations:
+        path = Path(loc) / PROJECT_MJCF_RELATIVE
+        if path.is_file():
+            return path
+    return None
+
+
+def reference_urdf_path() -> Path | None:
+    """The authors' URDF at ``<repo>/../shared/reference/fanuc_leaphand.urdf`` if present."""
+    repo_root = Path(__file__).resolve().parents[2]
+    path = repo_root.parent / "shared" / "reference" / "fanuc_leaphand.urdf"
+    return path if path.is_file() else None
+
+
+def default_model_path() -> Path:
+    """The project MJCF if it exists, else the reference URDF; ModelError if neither."""
+    for path in (project_mjcf_path(), reference_urdf_path()):
+        if path is not None:
+            return path
+    raise ModelError(
+        f"no robot model found: neither sim/{PROJECT_MJCF_RELATIVE.as_posix()} nor "
+        "../shared/reference/fanuc_leaphand.urdf exists; pass path=<.xml or .urdf>"
+    )
+
+
+def _load_full_model(path: Path) -> pin.Model:
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".urdf":
+            return pin.buildModelFromUrdf(str(path))
+        if suffix in (".xml", ".mjcf"):
+            return pin.buildModelFromMJCF(str(path))
+    except (RuntimeError, ValueError) as exc:
+        raise ModelError(f"{path}: pinocchio cannot load this model: {exc}") from exc
+    raise ModelError(f"{path}: unknown robot model type {suffix!r}; valid: .urdf, .xml, .mjcf")
+
+
+class RobotKinematics:
+    """Forward kinematics and frame Jacobians of the 14-joint arm-hand model.
+
+    ``path``: MJCF (.xml) or URDF (.urdf); default :func:`default_model_path`.
+    ``joint_names``: the active joints, in the order of every joint vector of this class.
+
+    Attributes: ``joint_names``, ``nq`` (14), ``lower_rad``/``upper_rad`` (joint bounds,
+    ``joint_names`` order), ``path``, ``frame_names`` (all frames of the reduced model).
+
+    One instance owns one pinocchio ``Data``: it is not thread-safe; create one per thread.
+    """
+
+    def __init__(
+        self,
+        path: str | Path | None = None,
+        joint_names: Sequence[str] = ROBOT_JOINT_NAMES,
+        required_frames: Sequence[str] = REQUIRED_FRAMES,
+    ) -> None:
+        self.path = Path(path) if path is not None else default_model_path()
+        if not self.path.is_file():
+            raise ModelError(f"robot model file not found: {self.path}")
+        full = _load_full_model(self.path)
+        names = [str(n) for n in joint_names]
+        if len(set(names)) != len(names):
+            raise ModelError(f"joint_names has duplicates: {names}")
+        model_joints = [n for n in full.names[1:]]
+        missing = [n for n in names if not full.existJointName(n)]
+        if missing:
+            raise ModelError(
+                f"{self.path}: joint_names {missing} not in the model; {choices(model_joints)}"
+            )
+        lock_ids = [full.getJointId(n) for n in model_joints if n not in names]
+        if lock_ids:
+            q_lock = pin.neutral(full)
+            self.model = pin.buildReducedModel(full, lock_ids, q_lock)
+        else:
+            self.model = full
+        model = self.model
+        for n in names:
+            joint = model.joints[model.getJointId(n)]
+            if joint.nq != 1 or joint.nv != 1:
+                raise ModelError(
+                    f"{self.path}: joint {n!r} has nq={joint.nq}, nv={joint.nv}; the IK supports "
+                    "only 1-DoF revolute or prismatic joints"
+                )
+        if model.nq != len(names):
+            raise ModelError(f"{self.path}: reduced model has nq={model.nq}, expected {len(names)}")
+        self.data = model.createData()
+        self.joint_names: tuple[str, ...] = tuple(names)
+        self.nq = len(names)
+        # public index i  <->  pinocchio q index perm[i]
+        self._perm = np.array([model.joints[model.getJointId(n)].idx_q for n in names])
+        self._identity = bool(np.all(self._perm == np.arange(self.nq)))
+        lo = np.asarray(model.lowerPositionLimit, dtype=float)[self._perm]
+        hi = np.asarray(model.upperPositionLimit, dtype=float)[self._perm]
+        # Unlimited joints come out as +-max float; keep them, but bounds must be ordered.
+        bad = [n for n, a, b in zip(names, lo, hi, strict=True) if not a <= b]
+        if bad:
+            raise ModelError(f"{self.path}: joints {bad} have lower limit > upper limit")
+        self.lower_rad: np.ndarray = lo
+        self.upper_rad: np.ndarray = hi
+        self.frame_names: tuple[str, ...] = tuple(f.name for f in model.frames)
+        #: frame name -> pinocchio frame id (first frame of that name, as getFrameId).
+        self.frame_ids: dict[str, int] = {
+            n: int(model.getFrameId(n)) for n in dict.fromkeys(self.frame_names)}
+        for frame in required_frames:
+            self.frame_id(frame)  # raises if absent
+        self._q_last: np.ndarray | None = None
+
+    # -- frames ---------------------------------------------------------------------------
+    def frame_id(self, name: str, field: str = "frame") -> int:
+        """Pinocchio frame id of ``name``; ModelError naming ``field`` if absent."""
+        fid = self.frame_ids.get(name) if isinstance(name, str) else None
+        if fid is None:
+            raise ModelError(
+                f"{field}: unknown frame {name!r} in {self.path.name}; {choices(self.frame_ids)}"
+            )
+        return fid
+
+    # -- joint vectors --------------------------------------------------------------------
+    def to_model_q(self, q_rad: np.ndarray) -> np.ndarray:
+        """Joint vector in ``joint_names`` order -> pinocchio q order."""
+        if self._identity:
+            return np.array(q_rad, dtype=float)
+        out = np.empty(self.nq)
+        out[self._perm] = q_rad
+        return out
+
+    def from_model_q(self, q_model: np.ndarray) -> np.ndarray:
+        """Pinocchio q order -> ``joint_names`` order."""
+        if self._identity:
+            return np.array(q_model, dtype=float)
+        return np.asarray(q_model, dtype=float)[self._perm]
+
+    def model_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) joint bounds in pinocchio q order, rad."""
+        lo = np.empty(self.nq)
+        hi = np.empty(self.nq)
+        lo[self._perm] = self.lower_rad
+        hi[self._perm] = self.upper_rad
+        return lo, hi
+
+    def bounds_with(self, overrides: dict[str, tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
+        """Model bounds with some joints' bounds replaced, ``joint_names`` order, rad."""
+        lo, hi = self.lower_rad.copy(), self.upper_rad.copy()
+        for name, (a, b) in overrides.items():
+            if name not in self.joint_names:
+                raise ModelError(f"bound override: unknown joint {name!r}; {choices(self.joint_names)}")
+            if not (np.isfinite(a) and np.isfinite(b) and a <= b):
+                raise ModelError(f"bound override of joint {name!r}: need finite lower <= upper, "
+                                 f"got ({a}, {b})")
+            i = self.joint_names.index(name)
+            lo[i], hi[i] = a, b
+        return lo, hi
+
+    def check_q(self, q_rad: object, field: str = "q_rad") -> np.ndarray:
+        """Validate a joint vector: shape (nq,), finite; returns a float copy."""
+        try:
+            q = np.array(q_rad, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ModelError(f"{field}: expected {self.nq} numbers (rad), got {q_rad!r}") from exc
+        if q.shape != (self.nq,):
+            raise ModelError(
+                f"{field}: expected shape ({self.nq},) in order {', '.join(self.joint_names)}; "
+                f"got shape {q.shape}"
+            )
+        if not np.all(np.isfinite(q)):
+            bad = [self.joint_names[i] for i in np.flatnonzero(~np.isfinite(q))]
+            raise ModelError(f"{field}: non-finite values for joints {bad}")
+        return q
+
+    # -- kinematics (pinocchio order, internal hot path) ------------------------------------
+    def compute(self, q_model: np.ndarray, jacobians: bool) -> None:
+        """Run FK (and joint Jacobians if ``jacobians``) at ``q_model`` (pinocchio order)."""
+        if jacobians:
+            pin.computeJointJacobians(self.model, self.data, q_model)
+        else:
+            pin.forwardKinematics(self.model, self.data, q_model)
+
+    def placement(self, fid: int) -> np.ndarray:
+        """4x4 world pose of frame ``fid`` after :meth:`compute` (updates that frame)."""
+        return pin.updateFramePlacement(self.model, self.data, fid).homogeneous
+
+    def jacobian(self, fid: int) -> np.ndarray:
+        """6 x nq LOCAL_WORLD_ALIGNED Jacobian [v; w] of frame ``fid`` (pinocchio order),
+        valid after ``compute(q, jacobians=True)`` and :meth:`placement` of that frame."""
+        return pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
+
+    def state(self, q_model: np.ndarray, jacobians: bool) -> KinematicState:
+        """Run FK at ``q_model`` (pinocchio order) and return its lazy, cached view."""
+        return KinematicState(self, q_model, jacobians)
+
+    # -- public conveniences --------------------------------------------------------------
+    def fk(self, q_rad: np.ndarray, frames: Sequence[str] = REQUIRED_FRAMES) -> dict[str, np.ndarray]:
+        """World poses (4x4, m) of ``frames`` at joints ``q_rad`` (``joint_names`` order)."""
+        q = self.to_model_q(self.check_q(q_rad))
+        ids = [(f, self.frame_id(f)) for f in frames]
+        self.compute(q, jacobians=False)
+        return {f: self.placement(i).copy() for f, i in ids}
+
+    def frame_pose(self, q_rad: np.ndarray, frame: str, relative_to: str | None = None) -> np.ndarray:
+        """4x4 pose of ``frame`` in W, or in frame ``relative_to`` if given, at ``q_rad``."""
+        if relative_to is None:
+            return self.fk(q_rad, (frame,))[frame]
+        poses = self.fk(q_rad, (frame, relative_to))
+        return np.linalg.inv(poses[relative_to]) @ poses[frame]
+
+
+def fk(kin: RobotKinematics, q_rad: np.ndarray) -> dict[str, np.ndarray]:
+    """World poses (4x4, m) of the hand frame and both tip frames at ``q_rad``."""
+    return kin.fk(q_rad)
+
+
+class KinematicState:
+    """Poses, points and Jacobians at one configuration, computed lazily and cached.
+
+    Created by :meth:`RobotKinematics.state`; valid until the next FK on the same
+    ``RobotKinematics``. World quantities use W axes; ``*_in(frame, ref)`` quantities are
+    expressed in frame ``ref``. ``point`` is an optional (3,) offset in ``frame``'s axes (m).
+    Jacobians are n columns in the model's joint order and exist only if the state was
+    created with ``jacobians=True``. Returned arrays are shared: do not modify them.
+    """
+
+    __slots__ = ("kin", "q", "has_jacobians", "_T", "_J", "_c")
+
+    def __init__(self, kin: RobotKinematics, q_model: np.ndarray, jacobians: bool) -> None:
+        kin.compute(q_model, jacobians)
+        self.kin = kin
+        self.q = q_model
+        self.has_jacobians = jacobians
+        self._T: dict[str, np.ndarray] = {}
+        self._J: dict[str, np.ndarray] = {}
+        self._c: dict[tuple, object] = {}
+
+    # world ---------------------------------------------------------------------------
+    def pose(self, frame: str) -> np.ndarray:
+        """4x4 pose of ``frame`` in W."""
+        T = self._T.get(frame)
+        if T is None:
+            T = self._T[frame] = self.kin.placement(self.kin.frame_ids[frame])
+        return T
+
+    def jacobian(self, frame: str) -> np.ndarray:
+        """6 x n LOCAL_WORLD_ALIGNED Jacobian [v; w] of ``frame`` (origin at the frame)."""
+        J = self._J.get(frame)
+        if J is None:
+            self.pose(frame)
+            J = self._J[frame] = self.kin.jacobian(self.kin.frame_ids[frame])
+        return J
+
+    def _arm(self, frame: str, point: np.ndarray, key: bytes) -> np.ndarray:
+        k = ("arm", frame, key)
+        v = self._c.get(k)
+        if v is None:
+            v = self._c[k] = self.pose(frame)[:3, :3].dot(point)
+        return v
+
+    def point(self, frame: str, point: np.ndarray | None = None) -> np.ndarray:
+        """World position of ``point`` (frame axes, m) fixed in ``frame``; origin if None."""
+        T = self.pose(frame)
+        if point is None:
+            return T[:3, 3]
+        return T[:3, 3] + self._arm(frame, point, point.tobytes())
+
+    def point_jacobian(self, frame: str, point: np.ndarray | None = None) -> np.ndarray:
+        """3 x n linear Jacobian (W axes) of that point: v - [R point]x w."""
+        J = self.jacobian(frame)
+        if point is None:
+            return J[:3]
+        key = point.tobytes()
+        k = ("pj", frame, key)
+        v = self._c.get(k)
+        if v is None:
+            v = self._c[k] = J[:3] - pin.skew(self._arm(frame, point, key)).dot(J[3:])
+        return v
+
+    # relative to a reference frame -------------------------------------------------
+    def rotation_in(self, frame: str, ref: str) -> np.ndarray:
+        """Rotation of ``frame`` in ``ref``: R_ref^T R."""
+        k = ("R", frame, ref)
+        v = self._c.get(k)
+        if v is None:
+            v = self._c[k] = self.pose(ref)[:3, :3].T.dot(self.pose(frame)[:3, :3])
+        return v
+
+    def _delta(self, frame: str, ref: str, point: np.ndarray | None, key) -> np.ndarray:
+        k = ("d", frame, ref, key)
+        v = self._c.get(k)
+        if v is None:
+            v = self._c[k] = self.point(frame, point) - self.pose(ref)[:3, 3]
+        return v
+
+    def point_in(self, frame: str, ref: str, point: np.ndarray | None = None) -> np.ndarray:
+        """Position of the point in ``ref``: R_ref^T (p - p_ref)."""
+        key = None if point is None else point.tobytes()
+        k = ("p", frame, ref, key)
+        v = self._c.get(k)
+        if v is None:
+            v = self._c[k] = self.pose(ref)[:3, :3].T.dot(self._delta(frame, ref, point, key))
+        return v
+
+    def point_jacobian_in(self, frame: str, ref: str, point: np.ndarray | None = None
+                          ) -> np.ndarray:
+        """3 x n Jacobian of :meth:`point_in`: R_ref^T (v_p - v_ref + [p - p_ref]x w_ref)."""
+        key = None if point is None else point.tobytes()
+        k = ("pJ", frame, ref, key)
+        v = self._c.get(k)
+        if v is None:
+            Jr = self.jacobian(ref)
+            X = self.point_jacobian(frame, point) - Jr[:3]
+            X += pin.skew(self._delta(frame, ref, point, key)).dot(Jr[3:])
+            v = self._c[k] = self.pose(ref)[:3, :3].T.dot(X)
+        return v
+
+    def angular_jacobian_in(self, frame: str, ref: str) -> np.ndarray:
+        """3 x n angular Jacobian of ``frame`` relative to ``ref``, in ``ref``'s axes."""
+        k = ("wJ", frame, ref)
+        v = self._c.get(k)
+        if v is None:
+            v = self._c[k] = self.pose(ref)[:3, :3].T.dot(
+                self.jacobian(frame)[3:] - self.jacobian(ref)[3:])
+        return v

@@ -1,0 +1,328 @@
+"""IK objectives of paper eq. (1): each is a target, a diagonal weight, an error and its Jacobian.
+
+Errors follow the paper (and the authors' code): for a pose objective the 6-D error is
+
+    e = [ p_target - p_current ;  log(R_target @ R_current.T) ]     (m ; rad, rotation vector)
+
+where the position is that of an optional point fixed in the frame (``point_*``, m, in that
+frame's coordinates) and the rotation is that of the frame itself. The cost of one objective
+is ``0.5 * e.T @ diag(weight) @ e``; the solvers minimise the sum over a list of objectives.
+
+To add an objective, subclass :class:`Objective`: declare the frames it reads, its
+dimension and weight, and implement :meth:`Objective.evaluate`. The solvers need nothing else.
+
+Frames: W = model world; H = the hand frame ``palm_lower``. Jacobians are derivatives of the
+error with respect to the model's joint vector (pinocchio order, see ``RobotKinematics``).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+import pinocchio as pin
+
+from routing.backend import HAND_FRAME, INDEX_TIP_FRAME, THUMB_TIP_FRAME, TIP_FRAMES
+from routing.errors import IKError, choices
+from routing.ik.model import KinematicState
+
+#: Short names accepted wherever a fingertip frame is expected.
+TIP_ALIASES: dict[str, str] = {"index": INDEX_TIP_FRAME, "thumb": THUMB_TIP_FRAME}
+
+
+# ---------------------------------------------------------------------------------------
+# validation helpers (raise IKError naming the field)
+# ---------------------------------------------------------------------------------------
+def _as_float_array(value: object, field: str) -> np.ndarray:
+    try:
+        return np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise IKError(f"{field}: expected numbers, got {value!r}") from exc
+
+
+def check_vector(value: object, n: int, field: str) -> np.ndarray:
+    """A finite float vector of shape (n,)."""
+    v = _as_float_array(value, field)
+    if v.shape != (n,):
+        raise IKError(f"{field}: expected shape ({n},), got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise IKError(f"{field}: contains NaN or inf: {v.tolist()}")
+    return v
+
+
+def check_weight(value: object, n: int, field: str) -> np.ndarray:
+    """A diagonal weight: finite, >= 0, shape (n,) (for 6-D: pos xyz then rot xyz)."""
+    parts = "(pos x, y, z, rot x, y, z)" if n == 6 else "(x, y, z)"
+    w = _as_float_array(value, field)
+    if w.shape != (n,):
+        raise IKError(f"{field}: expected {n} diagonal weights {parts}, got shape {w.shape}")
+    if not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise IKError(f"{field}: weights must be finite and >= 0, got {w.tolist()}")
+    return w
+
+
+def check_pose(value: object, field: str) -> np.ndarray:
+    """A 4x4 homogeneous transform with a proper rotation (orthonormal, det +1), finite."""
+    T = _as_float_array(value, field)
+    if T.shape != (4, 4):
+        raise IKError(f"{field}: expected a 4x4 homogeneous matrix, got shape {T.shape}")
+    if not np.all(np.isfinite(T)):
+        raise IKError(f"{field}: contains NaN or inf")
+    if not np.allclose(T[3], (0.0, 0.0, 0.0, 1.0), atol=1e-9):
+        raise IKError(f"{field}: last row must be [0, 0, 0, 1], got {T[3].tolist()}")
+    R = T[:3, :3]
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise IKError(f"{field}: the 3x3 block is not a rotation matrix (orthonormal, det +1)")
+    return T
+
+
+def resolve_tip(tip: object, field: str = "tip") -> str:
+    """A fingertip frame name from a frame name or an alias ("index", "thumb")."""
+    if isinstance(tip, str):
+        if tip in TIP_FRAMES:
+            return tip
+        if tip in TIP_ALIASES:
+            return TIP_ALIASES[tip]
+    raise IKError(f"{field}: unknown fingertip {tip!r}; {choices([*TIP_FRAMES, *TIP_ALIASES])}")
+
+
+def _check_frame_name(frame: object, field: str) -> str:
+    if not isinstance(frame, str) or not frame:
+        raise IKError(f"{field}: expected a frame name (str), got {frame!r}")
+    return frame
+
+
+# ---------------------------------------------------------------------------------------
+# the rotation error shared by the pose objectives
+# ---------------------------------------------------------------------------------------
+def rotation_error(R_target: np.ndarray, R_current: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation vector of E = R_target @ R_current.T (rad), and E."""
+    E = R_target.dot(R_current.T)
+    return pin.log3(E), E
+
+
+def rotation_error_jacobian(E: np.ndarray, Jw: np.ndarray) -> np.ndarray:
+    """d log(R_t R_c^T)/dq from the angular Jacobian ``Jw`` of R_c (axes of R_t's frame).
+
+    With R_c' = [w]x R_c, E = R_t R_c^T moves as E exp(-[w]x dt), so de = -Jlog3(E) w.
+    """
+    return (-pin.Jlog3(E)).dot(Jw)
+
+
+def _pose_error(T_target: np.ndarray, p: np.ndarray, R: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    e = np.empty(6)
+    np.subtract(T_target[:3, 3], p, out=e[:3])
+    er, E = rotation_error(T_target[:3, :3], R)
+    e[3:] = er
+    return e, E
+
+
+# ---------------------------------------------------------------------------------------
+# objectives
+# ---------------------------------------------------------------------------------------
+class Objective(ABC):
+    """One weighted term 0.5 * e^T diag(weight) e of the IK cost.
+
+    Subclasses set ``frames`` (frame names read: the solver checks they exist), ``dim`` and
+    ``weight`` (shape (dim,)), and implement :meth:`evaluate`. ``name`` labels the objective
+    in results and messages.
+    """
+
+    frames: tuple[str, ...] = ()
+    dim: int = 0
+    name: str = "objective"
+    _weight: np.ndarray
+
+    @property
+    def weight(self) -> np.ndarray:
+        """Diagonal weight, shape (dim,), >= 0."""
+        return self._weight
+
+    @weight.setter
+    def weight(self, value: object) -> None:
+        self._weight = check_weight(value, self.dim, f"{self.name}.weight")
+
+    @abstractmethod
+    def evaluate(self, state: KinematicState, jacobian: bool
+                 ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Error e (dim,) and, if ``jacobian``, de/dq (dim, n); else (e, None).
+
+        ``state`` gives poses, points and Jacobians at one configuration
+        (:class:`routing.ik.model.KinematicState`; ``state.q`` is the joint vector in the
+        model's order, rad). Do not modify arrays obtained from it.
+        """
+
+    def cost(self, error: np.ndarray) -> float:
+        """0.5 * e^T diag(weight) e."""
+        return 0.5 * float(error @ (self._weight * error))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r}, weight={self._weight.tolist()})"
+
+
+class FramePoseInWorld(Objective):
+    """Pose of a frame (position taken at ``point_in_frame``) in W; 6-D error."""
+
+    dim = 6
+
+    def __init__(
+        self,
+        frame: str,
+        target: np.ndarray,
+        weight: np.ndarray,
+        point_in_frame: np.ndarray | None = None,
+        name: str | None = None,
+    ) -> None:
+        self.frame = _check_frame_name(frame, "frame")
+        self.frames = (self.frame,)
+        self.name = name or f"pose_{self.frame}_in_world"
+        self.target = target
+        self.weight = weight
+        self.point = None if point_in_frame is None else check_vector(
+            point_in_frame, 3, f"{self.name}.point")
+
+    @property
+    def target(self) -> np.ndarray:
+        """Target world pose, 4x4 (m)."""
+        return self._target
+
+    @target.setter
+    def target(self, value: object) -> None:
+        self._target = check_pose(value, f"{self.name}.target")
+
+    def evaluate(self, state, jacobian):
+        f = self.frame
+        e, E = _pose_error(self._target, state.point(f, self.point), state.pose(f)[:3, :3])
+        if not jacobian:
+            return e, None
+        out = np.empty((6, state.q.shape[0]))
+        np.negative(state.point_jacobian(f, self.point), out=out[:3])
+        out[3:] = rotation_error_jacobian(E, state.jacobian(f)[3:])
+        return e, out
+
+
+class TipPoseInWorld(FramePoseInWorld):
+    """Pose of a fingertip frame in W (W_fw,i): ``tip`` is a tip frame name or alias."""
+
+    def __init__(self, tip: str, target: np.ndarray, weight: np.ndarray,
+                 point_in_tip: np.ndarray | None = None, name: str | None = None) -> None:
+        frame = resolve_tip(tip)
+        super().__init__(frame, target, weight, point_in_tip, name or f"tip_in_world[{frame}]")
+
+
+class HandPoseInWorld(FramePoseInWorld):
+    """Pose of the hand frame (``palm_lower``) in W (W_hw)."""
+
+    def __init__(self, target: np.ndarray, weight: np.ndarray, hand: str = HAND_FRAME,
+                 name: str | None = None) -> None:
+        super().__init__(hand, target, weight, None, name or "hand_in_world")
+
+
+class FramePoseInFrame(Objective):
+    """Pose of ``frame`` (position at ``point_in_frame``) expressed in frame ``reference``."""
+
+    dim = 6
+
+    def __init__(
+        self,
+        frame: str,
+        reference: str,
+        target: np.ndarray,
+        weight: np.ndarray,
+        point_in_frame: np.ndarray | None = None,
+        name: str | None = None,
+    ) -> None:
+        self.frame = _check_frame_name(frame, "frame")
+        self.reference = _check_frame_name(reference, "reference")
+        if self.frame == self.reference:
+            raise IKError(f"reference: must differ from frame {frame!r}")
+        self.frames = (self.frame, self.reference)
+        self.name = name or f"pose_{self.frame}_in_{self.reference}"
+        self.target = target
+        self.weight = weight
+        self.point = None if point_in_frame is None else check_vector(
+            point_in_frame, 3, f"{self.name}.point")
+
+    @property
+    def target(self) -> np.ndarray:
+        """Target pose in the reference frame, 4x4 (m)."""
+        return self._target
+
+    @target.setter
+    def target(self, value: object) -> None:
+        self._target = check_pose(value, f"{self.name}.target")
+
+    def evaluate(self, state, jacobian):
+        f, h = self.frame, self.reference
+        e, E = _pose_error(self._target, state.point_in(f, h, self.point),
+                           state.rotation_in(f, h))
+        if not jacobian:
+            return e, None
+        out = np.empty((6, state.q.shape[0]))
+        np.negative(state.point_jacobian_in(f, h, self.point), out=out[:3])
+        out[3:] = rotation_error_jacobian(E, state.angular_jacobian_in(f, h))
+        return e, out
+
+
+class TipPoseInHand(FramePoseInFrame):
+    """Pose of a fingertip frame in the hand frame H (W_fh,i)."""
+
+    def __init__(self, tip: str, target: np.ndarray, weight: np.ndarray,
+                 point_in_tip: np.ndarray | None = None, hand: str = HAND_FRAME,
+                 name: str | None = None) -> None:
+        frame = resolve_tip(tip)
+        super().__init__(frame, hand, target, weight, point_in_tip, name or f"tip_in_hand[{frame}]")
+
+
+class RelativeTipPositionInHand(Objective):
+    """Relative position of two fingertips in H: ^h p_tip_a - ^h p_tip_b (W_rfh, 3-D, m).
+
+    Default tips: a = index, b = thumb (the paper's ^h p_f,1 - ^h p_f,2). Each position is
+    taken at that tip's optional point (``points``, m, in the tip frame).
+    """
+
+    dim = 3
+
+    def __init__(
+        self,
+        target: np.ndarray,
+        weight: np.ndarray,
+        tips: tuple[str, str] = (INDEX_TIP_FRAME, THUMB_TIP_FRAME),
+        points: tuple[np.ndarray | None, np.ndarray | None] = (None, None),
+        hand: str = HAND_FRAME,
+        name: str | None = None,
+    ) -> None:
+        if not isinstance(tips, (tuple, list)) or len(tips) != 2:
+            raise IKError(f"tips: expected two fingertip names, got {tips!r}")
+        a = resolve_tip(tips[0], "tips[0]")
+        b = resolve_tip(tips[1], "tips[1]")
+        if a == b:
+            raise IKError(f"tips: the two tips must differ, got {a!r} twice")
+        self.tips = (a, b)
+        self.hand = _check_frame_name(hand, "hand")
+        self.frames = (a, b, self.hand)
+        self.name = name or "relative_tip_position_in_hand"
+        if not isinstance(points, (tuple, list)) or len(points) != 2:
+            raise IKError(f"{self.name}.points: expected (point_a or None, point_b or None)")
+        self.points = tuple(None if pt is None else check_vector(pt, 3, f"{self.name}.points[{i}]")
+                            for i, pt in enumerate(points))
+        self.target = target
+        self.weight = weight
+
+    @property
+    def target(self) -> np.ndarray:
+        """Target relative position in H, (3,) m."""
+        return self._target
+
+    @target.setter
+    def target(self, value: object) -> None:
+        self._target = check_vector(value, 3, f"{self.name}.target")
+
+    def evaluate(self, state, jacobian):
+        (a, b), h, (pa, pb) = self.tips, self.hand, self.points
+        e = self._target - state.point_in(a, h, pa)
+        e += state.point_in(b, h, pb)
+        if not jacobian:
+            return e, None
+        return e, state.point_jacobian_in(b, h, pb) - state.point_jacobian_in(a, h, pa)

@@ -1,0 +1,409 @@
+"""Solvers of the multi-objective IK (paper eq. 1) over a list of objectives.
+
+    min_q  C(q) = sum_k 0.5 * e_k(q)^T diag(w_k) e_k(q)      s.t.  q_lb <= q <= q_ub
+
+Three methods share one problem assembly (:class:`Problem`) and know nothing about
+individual objectives:
+
+- ``"fast"``: bounded Levenberg-Marquardt; each step solves the damped Gauss-Newton model
+  exactly on the joint box with a small active-set QP, and is accepted only if C decreases.
+- ``"slsqp"``: the paper's method, ``scipy.optimize.minimize(method="SLSQP")`` with the
+  analytic gradient from pinocchio Jacobians.
+- ``"dls"``: weighted damped least squares (Buss 2004), joint limits by clipping; the
+  paper's baseline.
+
+All methods warm-start from ``q0`` (clipped into the bounds), always return joints within
+the bounds, and never raise for an unreachable target: they return the best solution and
+its residual. ``weighted_error`` is sqrt(2 C) (no unit), as in the paper's Fig. 6.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import lapack
+from scipy.optimize import Bounds, minimize
+
+from routing.errors import IKError, choices
+from routing.ik.model import RobotKinematics
+from routing.ik.objectives import Objective
+
+METHODS: tuple[str, ...] = ("fast", "slsqp", "dls")
+#: Default iteration limits per method (SLSQP: the authors' 1000).
+DEFAULT_MAX_ITER: dict[str, int] = {"fast": 100, "slsqp": 1000, "dls": 200}
+#: Default tolerances: fast = relative decrease of C; slsqp = SLSQP ftol (the authors' 1e-8);
+#: dls = joint step norm (rad).
+DEFAULT_TOL: dict[str, float] = {"fast": 1e-8, "slsqp": 1e-8, "dls": 1e-6}
+#: Levenberg-Marquardt: initial damping (relative to max diag(A^T A)) and the smallest
+#: factor it shrinks by after a good step.
+LM_LAMBDA0 = 1e-4
+LM_DECREASE = 1.0 / 3.0
+#: Damping of the DLS baseline (on the weighted Jacobian).
+DLS_DAMPING = 0.1
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Outcome of one IK solve.
+
+    ``q_rad``: joints (``kin.joint_names`` order), always within the bounds.
+    ``weighted_error``: sqrt(2 C) at ``q_rad``. ``errors``: each objective's unweighted
+    error vector at ``q_rad``, in the order of the objectives. ``converged``: the method's
+    stopping test was met (a local optimum of C, not necessarily C = 0); ``status`` says
+    why it stopped.
+    """
+
+    q_rad: np.ndarray
+    weighted_error: float
+    iterations: int
+    status: str
+    converged: bool
+    method: str
+    errors: tuple[np.ndarray, ...] = ()
+
+
+class Problem:
+    """Stacked weighted residual r(q) = sqrt(w) * e(q) of a list of objectives.
+
+    Works in the model's joint order: C(q) = 0.5 * r.r and dC/dq = A^T r with A = dr/dq.
+    Rows of zero weight stay in (as zeros); they change neither C nor A^T A.
+    """
+
+    def __init__(self, kin: RobotKinematics, objectives: Sequence[Objective]) -> None:
+        if isinstance(objectives, Objective):
+            objectives = [objectives]
+        if not isinstance(objectives, (list, tuple)) or not objectives:
+            raise IKError("objectives: expected a non-empty list of Objective instances")
+        frames: set[str] = set()
+        fids = kin.frame_ids
+        self.objectives: tuple[Objective, ...] = tuple(objectives)
+        rows: list[tuple[Objective, slice]] = []
+        weights = []
+        m = 0
+        for k, obj in enumerate(self.objectives):
+            if not isinstance(obj, Objective):
+                raise IKError(f"objectives[{k}]: expected an Objective, got {type(obj).__name__}")
+            for f in obj.frames:
+                if f not in frames:
+                    if f not in fids:
+                        raise IKError(
+                            f"objectives[{k}] ({obj.name}): frame {f!r} is not in the robot "
+                            f"model {kin.path.name}; {choices(fids)}"
+                        )
+                    frames.add(f)
+            w = obj.weight
+            if w.shape != (obj.dim,):
+                raise IKError(f"objectives[{k}] ({obj.name}).weight: expected shape ({obj.dim},), "
+                              f"got {w.shape}")
+            rows.append((obj, slice(m, m + obj.dim)))
+            weights.append(w)
+            m += obj.dim
+        self.kin = kin
+        self.m = m
+        self.n = kin.nq
+        self._rows = tuple(rows)
+        self.sqrt_w = np.sqrt(np.concatenate(weights))
+        self._sqrt_w_col = self.sqrt_w[:, None]
+        self._last_q: np.ndarray | None = None
+        self._last_errors: list[np.ndarray] = []
+
+    def residual(self, q: np.ndarray) -> np.ndarray:
+        """r(q), shape (m,), a fresh array."""
+        state = self.kin.state(q, False)
+        r = np.empty(self.m)
+        errs = []
+        for obj, rows in self._rows:
+            e = obj.evaluate(state, False)[0]
+            r[rows] = e
+            errs.append(e)
+        self._last_q, self._last_errors = q, errs
+        r *= self.sqrt_w
+        return r
+
+    def residual_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(r(q), dr/dq), shapes (m,) and (m, n), fresh arrays."""
+        state = self.kin.state(q, True)
+        r = np.empty(self.m)
+        A = np.empty((self.m, self.n))
+        errs = []
+        for obj, rows in self._rows:
+            e, J = obj.evaluate(state, True)
+            r[rows] = e
+            A[rows] = J
+            errs.append(e)
+        self._last_q, self._last_errors = q, errs
+        r *= self.sqrt_w
+        A *= self._sqrt_w_col
+        return r, A
+
+    def errors(self, q: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Unweighted error of every objective at q (copies)."""
+        if self._last_q is not q and not (
+                self._last_q is not None and np.array_equal(self._last_q, q)):
+            self.residual(q)
+        return tuple(np.array(e) for e in self._last_errors)
+
+
+# ---------------------------------------------------------------------------------------
+_posv = lapack.get_lapack_funcs("posv", (np.eye(2),))
+
+
+def _spd_try(H: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Solve H x = -g by Cholesky; (x, True), or (garbage, False) if H is not PD."""
+    _, x, info = _posv(H, -g)
+    return x, info == 0
+
+
+def _spd_solve(H: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve H x = b for symmetric positive definite H (LAPACK posv, no checks)."""
+    _, x, info = _posv(H, b)
+    if info != 0:
+        return np.linalg.lstsq(H, b, rcond=None)[0]
+    return x
+
+
+def box_qp(H: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+           max_iter: int | None = None) -> np.ndarray:
+    """Minimise 0.5 x^T H x + g^T x subject to lo <= x <= hi (H positive definite, lo <= 0 <= hi).
+
+    Active-set method: variables at a bound with the gradient pointing out start fixed;
+    solve on the free variables, fix those that leave the box at the bound, release fixed
+    ones whose multiplier has the wrong sign; at most ``max_iter`` (default 3 n) rounds; the
+    result is always within the box.
+    """
+    n = g.shape[0]
+    at_lo = (lo >= 0.0) & (g > 0.0)
+    at_hi = (hi <= 0.0) & (g < 0.0)
+    x = np.zeros(n)
+    for _ in range(max_iter or 3 * n):
+        fixed = at_lo | at_hi
+        any_fixed = fixed.any()
+        if any_fixed:
+            x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
+            Hm = H.copy()
+            Hm[fixed] = 0.0
+            Hm[:, fixed] = 0.0
+            Hm[fixed, fixed] = 1.0
+            rhs = -g - H[:, fixed].dot(x[fixed])
+            rhs[fixed] = x[fixed]
+            x = _spd_solve(Hm, rhs)
+        else:
+            x = _spd_solve(H, -g)
+        new_lo = x < lo
+        new_hi = x > hi
+        if new_lo.any() or new_hi.any():
+            at_lo |= new_lo
+            at_hi |= new_hi
+            continue
+        if not any_fixed:
+            return x
+        grad = H.dot(x) + g
+        wrong = np.where(at_lo, -grad, 0.0) + np.where(at_hi, grad, 0.0)
+        j = int(np.argmax(wrong))
+        if wrong[j] <= 1e-12 * (1.0 + abs(g[j])):
+            return np.clip(x, lo, hi)
+        at_lo[j] = at_hi[j] = False
+    return np.clip(x, lo, hi)
+
+
+def _prepare(kin: RobotKinematics, q0: object, objectives, bounds) -> tuple:
+    if not isinstance(kin, RobotKinematics):
+        raise IKError(f"kin: expected a RobotKinematics, got {type(kin).__name__}")
+    q_pub = kin.check_q(q0, "q0")
+    problem = Problem(kin, objectives)
+    if bounds is None:
+        lo, hi = kin.model_bounds()
+    else:
+        if not isinstance(bounds, (tuple, list)) or len(bounds) != 2:
+            raise IKError("bounds: expected (lower_rad, upper_rad), each of shape "
+                          f"({kin.nq},) in joint_names order")
+        lo_p = np.array(bounds[0], dtype=float)
+        hi_p = np.array(bounds[1], dtype=float)
+        if lo_p.shape != (kin.nq,) or hi_p.shape != (kin.nq,):
+            raise IKError(f"bounds: expected two arrays of shape ({kin.nq},), got "
+                          f"{lo_p.shape} and {hi_p.shape}")
+        if np.any(np.isnan(lo_p)) or np.any(np.isnan(hi_p)) or np.any(lo_p > hi_p):
+            raise IKError("bounds: need lower <= upper for every joint, no NaN")
+        lo, hi = kin.to_model_q(lo_p), kin.to_model_q(hi_p)
+    q = np.clip(kin.to_model_q(q_pub), lo, hi)
+    return problem, q, lo, hi
+
+
+def _result(problem: Problem, q: np.ndarray, it: int, status: str, converged: bool,
+            method: str) -> IKResult:
+    errors = problem.errors(q)
+    cost2 = 0.0
+    for obj, e in zip(problem.objectives, errors, strict=True):
+        cost2 += float(e @ (obj.weight * e))
+    return IKResult(q_rad=problem.kin.from_model_q(q), weighted_error=float(np.sqrt(cost2)),
+                    iterations=it, status=status, converged=converged, method=method,
+                    errors=errors)
+
+
+# ---------------------------------------------------------------------------------------
+def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Objective],
+               max_iter: int | None = None, tol: float | None = None,
+               bounds: tuple[np.ndarray, np.ndarray] | None = None) -> IKResult:
+    """Bounded Levenberg-Marquardt with a structured quasi-Newton term.
+
+    Model Hessian: A^T A + S + lam I, where S estimates the second-order part
+    sum_i r_i d2r_i/dq2 by the structured secant update of Dennis, Gay and Welsch (1981)
+    (this part matters here: the objectives conflict, so r does not vanish at the optimum
+    and plain Gauss-Newton converges slowly). Each step minimises that model over the joint
+    box (:func:`box_qp`) and is kept only if C decreases. Stops when an accepted step
+    decreases C by less than ``tol`` * C (default 1e-8), or on a zero projected gradient.
+    """
+    problem, q, lo, hi = _prepare(kin, q0, objectives, bounds)
+    max_iter = DEFAULT_MAX_ITER["fast"] if max_iter is None else int(max_iter)
+    tol = DEFAULT_TOL["fast"] if tol is None else float(tol)
+    n = problem.n
+    r, A = problem.residual_jacobian(q)
+    cost = 0.5 * float(r.dot(r))
+    H = A.T.dot(A)
+    g = A.T.dot(r)
+    scale = float(np.max(np.diag(H))) if problem.m else 0.0
+    if not scale > 0.0:
+        return _result(problem, q, 0, "no sensitivity (zero Jacobian)", True, "fast")
+    lam = LM_LAMBDA0 * scale
+    lam_min = 1e-14 * scale
+    nu = 2.0
+    diag = np.diag_indices(n)
+    S = np.zeros((n, n))
+    status, converged = "max_iter", False
+    it = 0
+    while it < max_iter:
+        it += 1
+        if cost == 0.0:
+            status, converged = "converged (zero cost)", True
+            break
+        B = H + S
+        while True:  # damping that makes the model positive definite
+            M = B.copy()
+            M[diag] += lam
+            dq, ok = _spd_try(M, g)
+            if ok:
+                break
+            lam = max(4.0 * lam, 1e-8 * scale)
+        lo_q = lo - q
+        hi_q = hi - q
+        if (dq < lo_q).any() or (dq > hi_q).any():  # else dq already solves the box QP
+            dq = box_qp(M, g, lo_q, hi_q)
+        q_new = np.clip(q + dq, lo, hi)  # guard against rounding at the bounds
+        dq = q_new - q
+        pred = -float(g.dot(dq)) - 0.5 * float(dq.dot(B.dot(dq)))
+        if not pred > 0.0:  # no descent direction left on the box: first-order optimal
+            status, converged = "converged (no descent step)", True
+            break
+        r_new, A_new = problem.residual_jacobian(q_new)
+        cost_new = 0.5 * float(r_new.dot(r_new))
+        rho = (cost - cost_new) / pred
+        if rho > 0.0:
+            g_new = A_new.T.dot(r_new)
+            S = _structured_secant(S, dq, g_new - g, (A_new - A).T.dot(r_new))
+            decrease = cost - cost_new
+            q, cost, r, A, g = q_new, cost_new, r_new, A_new, g_new
+            H = A.T.dot(A)
+            lam = max(lam * max(LM_DECREASE, 1.0 - (2.0 * rho - 1.0) ** 3), lam_min)
+            nu = 2.0
+            if decrease <= tol * cost:
+                status, converged = "converged (cost decrease < tol)", True
+                break
+        else:
+            lam *= nu
+            nu *= 2.0
+            if lam > 1e16 * scale:
+                status, converged = "converged (damping limit)", True
+                break
+    return _result(problem, q, it, status, converged, "fast")
+
+
+def _structured_secant(S: np.ndarray, s: np.ndarray, y: np.ndarray, y_sharp: np.ndarray
+                       ) -> np.ndarray:
+    """Dennis-Gay-Welsch update of the second-order term S (sized as in NL2SOL).
+
+    ``s``: step; ``y``: change of the gradient A^T r; ``y_sharp`` = (A_new - A)^T r_new,
+    the part of ``y`` that S should explain. Skipped when s.y <= 0 (no curvature info).
+    """
+    sy = float(s.dot(y))
+    if not sy > 1e-300:
+        return S
+    Ss = S.dot(s)
+    sSs = float(s.dot(Ss))
+    if sSs != 0.0:
+        tau = min(1.0, abs(float(s.dot(y_sharp))) / abs(sSs))
+        if tau < 1.0:
+            S = tau * S
+            Ss = tau * Ss
+    w = (y_sharp - Ss) / sy
+    wy = w[:, None] * y
+    wy += wy.T
+    wy -= (float(w.dot(s)) / sy) * (y[:, None] * y)
+    wy += S
+    return wy
+
+
+def solve_sqp(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Objective],
+              max_iter: int | None = None, tol: float | None = None,
+              bounds: tuple[np.ndarray, np.ndarray] | None = None) -> IKResult:
+    """The paper's SLSQP (scipy) with analytic gradients; ``tol`` is SLSQP's ftol."""
+    problem, q, lo, hi = _prepare(kin, q0, objectives, bounds)
+    max_iter = DEFAULT_MAX_ITER["slsqp"] if max_iter is None else int(max_iter)
+    tol = DEFAULT_TOL["slsqp"] if tol is None else float(tol)
+
+    def fun(x: np.ndarray) -> tuple[float, np.ndarray]:
+        x = np.clip(x, lo, hi)
+        r, A = problem.residual_jacobian(x)
+        return 0.5 * float(r @ r), A.T @ r
+
+    res = minimize(fun, q, jac=True, method="SLSQP", bounds=Bounds(lo, hi),
+                   options={"ftol": tol, "maxiter": max_iter})
+    q_sol = np.clip(np.asarray(res.x, dtype=float), lo, hi)
+    return _result(problem, q_sol, int(res.nit), str(res.message), bool(res.success), "slsqp")
+
+
+def solve_dls(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Objective],
+              max_iter: int | None = None, tol: float | None = None,
+              bounds: tuple[np.ndarray, np.ndarray] | None = None,
+              damping: float = DLS_DAMPING) -> IKResult:
+    """Weighted damped least squares (Buss 2004), joint limits by clipping.
+
+    Step: dq = (A^T A + damping^2 I)^-1 A^T (-r) (= A^T (A A^T + damping^2 I)^-1 (-r)),
+    then q <- clip(q + dq). Stops when the clipped joint step is below ``tol`` rad.
+    """
+    problem, q, lo, hi = _prepare(kin, q0, objectives, bounds)
+    max_iter = DEFAULT_MAX_ITER["dls"] if max_iter is None else int(max_iter)
+    tol = DEFAULT_TOL["dls"] if tol is None else float(tol)
+    if not (np.isfinite(damping) and damping > 0):
+        raise IKError(f"damping: expected a finite number > 0, got {damping!r}")
+    reg = damping**2 * np.eye(problem.n)
+    status, converged = "max_iter", False
+    it = 0
+    while it < max_iter:
+        it += 1
+        r, A = problem.residual_jacobian(q)
+        dq = _spd_solve(A.T @ A + reg, -(A.T @ r))
+        q_new = np.clip(q + dq, lo, hi)
+        step = float(np.linalg.norm(q_new - q))
+        q = q_new
+        if step < tol:
+            status, converged = "converged (step < tol)", True
+            break
+    return _result(problem, q, it, status, converged, "dls")
+
+
+_SOLVERS = {"fast": solve_fast, "slsqp": solve_sqp, "dls": solve_dls}
+
+
+def solve(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Objective],
+          method: str = "fast", max_iter: int | None = None, tol: float | None = None,
+          bounds: tuple[np.ndarray, np.ndarray] | None = None) -> IKResult:
+    """Solve eq. (1) for ``objectives`` from ``q0`` (``kin.joint_names`` order, rad).
+
+    ``method``: "fast" (bounded LM, default), "slsqp" (the paper's) or "dls" (baseline).
+    ``bounds``: optional (lower_rad, upper_rad) replacing the model's joint bounds.
+    """
+    if method not in _SOLVERS:
+        raise IKError(f"method: unknown IK method {method!r}; {choices(METHODS)}")
+    return _SOLVERS[method](kin, q0, objectives, max_iter=max_iter, tol=tol, bounds=bounds)
