@@ -80,7 +80,8 @@
         <inertial pos="0.0185909590000000 0.0033700950000000 -0.0770907100000000"
                   quat="0.7071067811865476 -0.7071067811865475 0 0" mass="2.39847"
                   diaginertia="0.023317972863 0.019377617871 0.013914152634"/>
-        <joint name="joint_1" class="arm" axis="0 0 1" actuatorfrcrange="-224.147 224.147" range="-3.1415926535897931 3.1415926535897931"/>
+        <joint name="joint_1" class="arm" axis="0 0 1" actuatorfrcrange="-224.147 224.147"
+               range="-3.1415926535897931 3.1415926535897931"/>
         <geom class="arm_visual" type="cylinder" size="0.085" fromto="0 0 -0.13 0 0 -0.05"/>
         <geom class="arm_collision" type="cylinder" size="0.085" fromto="0 0 -0.13 0 0 -0.05"/>
         <geom class="arm_visual" type="box" pos="0.03 0 -0.04" size="0.075 0.075 0.04"/>
@@ -92,7 +93,8 @@
           <inertial pos="-0.0071079890000000 -0.1326139250000000 0.0247800790000000"
                     quat="0 0.7071067811865476 -0.7071067811865475 0" mass="7.801869"
                     diaginertia="0.032897173905 0.207036579327 0.188399193896"/>
-          <joint name="joint_2" class="arm" axis="0 0 1" actuatorfrcrange="-236.676 236.676" range="-3.1415926535897931 3.1415926535897931"/>
+          <joint name="joint_2" class="arm" axis="0 0 1" actuatorfrcrange="-236.676 236.676"
+                 range="-3.1415926535897931 3.1415926535897931"/>
           <geom class="arm_visual" type="capsule" size="0.055" fromto="0 -0.04 0 0 -0.4 0"/>
           <geom class="arm_collision" type="capsule" size="0.055" fromto="0 -0.04 0 0 -0.4 0"/>
 
@@ -101,7 +103,8 @@
             <inertial pos="0.0057931330000000 -0.0059066300000000 -0.0207324280000000"
                       quat="0.7071067811865476 -0.7071067811865475 0 0" mass="2.984721"
                       diaginertia="0.008101947424 0.006869708266 0.007981851348"/>
-            <joint name="joint_3" class="arm" axis="0 0 1" actuatorfrcrange="-94.924 94.924" range="-3.1415926535897931 3.1415926535897931"/>
+            <joint name="joint_3" class="arm" axis="0 0 1" actuatorfrcrange="-94.924 94.924"
+                   range="-3.1415926535897931 3.1415926535897931"/>
             <geom class="arm_visual" type="cylinder" size="0.06" fromto="0 0 0.075 0 0 -0.075"/>
             <geom class="arm_collision" type="cylinder" size="0.06" fromto="0 0 0.075 0 0 -0.075"/>
             <geom class="arm_visual" type="box" pos="0.035 -0.035 0" size="0.05 0.06 0.055"/>
