@@ -6,14 +6,16 @@ Sources, frames, gains and every detail that differs from the authors' URDF are 
 ``sim/models/fanuc_leaphand/README.md``.
 
 Names are those of :mod:`routing.backend` (re-exported here). Units: rad, N m, m, s.
+Importing this module does not import MuJoCo (the hardware backend only needs the paths and
+constants); the functions that compile or inspect a model import it when called.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
 from routing.backend import (
@@ -30,6 +32,9 @@ from routing.backend import (
     JointLimits,
 )
 from routing.errors import ModelError, choices
+
+if TYPE_CHECKING:
+    import mujoco
 
 __all__ = [
     "ACTUATOR_NAMES",
@@ -111,6 +116,8 @@ HOME_Q_RAD.setflags(write=False)
 
 def load_model(path: Path | str = ROBOT_XML) -> mujoco.MjModel:
     """Compile an MJCF file (default: the robot) with MuJoCo; ModelError if it fails."""
+    import mujoco
+
     path = Path(path)
     if not path.is_file():
         raise ModelError(f"robot MJCF not found: {path} (expected e.g. {ROBOT_XML})")
@@ -121,6 +128,8 @@ def load_model(path: Path | str = ROBOT_XML) -> mujoco.MjModel:
 
 
 def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str, what: str) -> int:
+    import mujoco
+
     idx = mujoco.mj_name2id(model, kind, name)
     if idx < 0:
         counts = {
@@ -154,6 +163,8 @@ class RobotIndex:
 
 def robot_index(model: mujoco.MjModel) -> RobotIndex:
     """Look up the robot's joints, actuators, sites and gel geoms by name in ``model``."""
+    import mujoco
+
     jnt = mujoco.mjtObj.mjOBJ_JOINT
     joint_id = np.array([_id(model, jnt, n, "joint") for n in ROBOT_JOINT_NAMES])
     act = mujoco.mjtObj.mjOBJ_ACTUATOR

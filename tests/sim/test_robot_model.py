@@ -3,6 +3,9 @@ gel pads, actuation, and a 1 s hold at home."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -363,6 +366,15 @@ def test_load_model_and_robot_index_report_bad_input(tmp_path, mj_model):
         "<mujoco><worldbody><body><joint name='j'/><geom size='0.1'/></body></worldbody></mujoco>")
     with pytest.raises(ModelError, match=r"no joint 'joint_1'.*valid: j"):
         robot.robot_index(no_robot)
+
+
+def test_importing_sim_robot_does_not_import_mujoco(repo_root):
+    """The hardware backend imports sim.robot for ROBOT_XML and constants only."""
+    code = ("import sys; import sim.robot as r; assert r.ROBOT_XML.is_file(); "
+            "assert 'mujoco' not in sys.modules, 'mujoco imported'")
+    done = subprocess.run([sys.executable, "-c", code], cwd=repo_root, capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
 
 
 def test_hand_joint_names_reexported_from_backend():
