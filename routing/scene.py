@@ -69,7 +69,7 @@ DLO_PRESETS: dict[str, DLOPreset] = {
             poisson=0.40, friction=0.35, damping_s=0.01,
             description="USB 2.0 cable, PVC jacket",
             justification="4 mm USB 2.0 A-B cables weigh 18-22 g/m; EI ~4e-4 N m^2 from a "
-                          "20 cm overhang drooping ~10 cm; PVC on silicone slides at mu 0.3-0.4",
+                          "20 cm overhang drooping ~10 cm (w L^4 / 8 EI); PVC on gel mu 0.3-0.4",
         ),
         DLOPreset(
             name="power", diameter_m=0.008, linear_density_kg_m=0.080, young_pa=5.0e7,
@@ -86,11 +86,11 @@ DLO_PRESETS: dict[str, DLOPreset] = {
                           "textile on silicone mu ~0.5",
         ),
         DLOPreset(
-            name="wire", diameter_m=0.003, linear_density_kg_m=0.020, young_pa=1.0e9,
+            name="wire", diameter_m=0.003, linear_density_kg_m=0.020, young_pa=5.0e9,
             poisson=0.34, friction=0.30, damping_s=0.01,
             description="stiff solid-core insulated copper wire (1.5 mm^2)",
-            justification="1.38 mm solid Cu core (E 117 GPa) in a 3 mm PVC sleeve: EI ~4e-3 N m^2 "
-                          "(elastic part), 13 g/m Cu + 6 g/m PVC; PVC mu ~0.3",
+            justification="1.38 mm solid Cu core (E 117 GPa) in a 3 mm PVC sleeve: EI = 0.02 N m^2, "
+                          "i.e. E 5 GPa over the 3 mm section; 13 g/m Cu + 6 g/m PVC; PVC mu ~0.3",
         ),
         DLOPreset(
             name="tube", diameter_m=0.006, linear_density_kg_m=0.017, young_pa=1.6e6,

@@ -17,7 +17,7 @@ from sim.cable import (
     v_pads_frames,
     v_pads_xml,
 )
-from sim.world import build_world, cable_vertices
+from sim.world import DEFAULT_TIMESTEP_S, build_world, cable_vertices
 
 
 def _scene(**cable):
@@ -79,15 +79,24 @@ def test_every_preset_steps_one_second_clamped_and_finite(preset):
     assert arc_lengths(p1)[-1] == pytest.approx(world.scene.cable.length_m, rel=5e-3)
 
 
-def _drag(speed_m_s: float, distance_m: float = 0.3, settle_s: float = 0.4):
-    """Hold the cable in a fixed 30 deg V of two mocap gel pads and pull the V along it."""
+def _drag(speed_m_s: float, preset: str = "usb", distance_m: float = 0.3, settle_s: float = 0.4,
+          timestep_s: float = DEFAULT_TIMESTEP_S, direction=(1.0, 0.0, 0.0)):
+    """Hold the cable in a fixed V of two mocap gel pads and pull the V along it.
+
+    The 1 m cable is clamped at x = -0.2 m and lies along +x; the V holds it 3 cm above the
+    table at x = 0 and moves ``distance_m`` along ``direction`` (default +x) at
+    ``speed_m_s``. Checked at every physics step: the cable is between the pads; returned:
+    the number of steps it was not, the largest vertex speed after the first 0.1 s of
+    motion, and the arc length between the pads at the start and at the end of the motion.
+    """
     height = 0.03
     start = np.array([0.0, 0.0, height])
-    r = DLO_PRESETS["usb"].radius_m
+    r = DLO_PRESETS[preset].radius_m
     poses = v_pads_frames(start, math.radians(30.0), r)
-    scene = parse_scene({"cable": {"preset": "usb", "length_m": 1.0},
+    scene = parse_scene({"cable": {"preset": preset, "length_m": 1.0},
                          "clamp": {"position_m": [-0.2, 0.0], "yaw_rad": 0.0}})
-    world = build_world(scene, robot=False, extra_worldbody=v_pads_xml(poses))
+    world = build_world(scene, robot=False, extra_worldbody=v_pads_xml(poses),
+                        timestep_s=timestep_s)
     model, data = world.model, world.make_data()
     # start with the cable raised to the pads' height (it sags to the table as it settles)
     z_rest = data.flexvert_xpos[:, 2].copy()
@@ -109,7 +118,7 @@ def _drag(speed_m_s: float, distance_m: float = 0.3, settle_s: float = 0.4):
     for k in range(n_settle + n_drag):
         dx = max(0, k - n_settle) * model.opt.timestep * speed_m_s
         for body in range(2):
-            data.mocap_pos[body] = base[body] + [dx, 0.0, 0.0]
+            data.mocap_pos[body] = base[body] + dx * np.asarray(direction)
         mujoco.mj_step(model, data)
         pads = []
         for body in range(2):
@@ -128,9 +137,10 @@ def _drag(speed_m_s: float, distance_m: float = 0.3, settle_s: float = 0.4):
                 warnings=int(data.warning.number.sum()))
 
 
-@pytest.mark.parametrize("speed", [0.025, 0.10])
-def test_v_drag_keeps_the_cable_between_the_pads(speed):
-    res = _drag(speed)
+@pytest.mark.parametrize("speed, preset", [(0.025, "usb"), (0.10, "usb"), (0.10, "power"),
+                                           (0.10, "rope"), (0.10, "wire"), (0.10, "tube")])
+def test_v_drag_keeps_the_cable_between_the_pads(speed, preset):
+    res = _drag(speed, preset)
     assert res["finite"] and res["warnings"] == 0
     assert res["outside"] == 0, res
     # the pads slid along the cable by the dragged distance (within 2 cm: some cable is
@@ -138,3 +148,19 @@ def test_v_drag_keeps_the_cable_between_the_pads(speed):
     assert res["s_end"] - res["s_start"] == pytest.approx(0.3, abs=0.02), res
     # no vertex velocity explosion: a vertex moves at most a few times the drag speed
     assert res["vmax"] < max(5 * speed, 0.25), res
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("speed", [0.025, 0.05, 0.10])
+def test_v_drag_at_1ms(speed):
+    res = _drag(speed, timestep_s=0.001)
+    assert res["outside"] == 0 and res["finite"], res
+    assert res["s_end"] - res["s_start"] == pytest.approx(0.3, abs=0.02), res
+    assert res["vmax"] < max(5 * speed, 0.25), res
+
+
+def test_v_drag_detects_a_cable_that_leaves_the_pads():
+    # the V moving down through the table (mocap pads do not touch it) leaves the cable
+    # lying on the table above the pads: the check must see it
+    res = _drag(0.10, distance_m=0.06, direction=(0.0, 0.0, -1.0))
+    assert res["outside"] > 0, res

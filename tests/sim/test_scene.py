@@ -1,0 +1,128 @@
+"""Scene composition (robot + table + cable + clips) and the clips' holding."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+import sim.fixtures as fixtures_mod
+from routing.scene import DLO_PRESETS, parse_scene
+from sim.fixtures import clip_geometry, seated
+from sim.world import build_world, cable_vertices
+
+SCENES = {
+    "default": {},
+    "random_power_with_clips": {
+        "cable": {"preset": "power", "shape": "random", "seed": 5},
+        "fixtures": [{"name": "a", "position_m": [0.6, 0.2], "yaw_rad": 0.3},
+                     {"name": "b", "position_m": [0.2, 0.3]}],
+    },
+    "rope_short": {"cable": {"preset": "rope", "length_m": 0.5}},
+}
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_scene_with_robot_steps_one_second_without_warnings(name):
+    world = build_world(parse_scene(SCENES[name]), robot=True)
+    model, data = world.model, world.make_data()
+    from sim.robot import robot_index
+
+    idx = robot_index(model)
+    data.ctrl[idx.actuator_id] = data.qpos[idx.qpos_adr]
+    q0 = data.qpos[idx.qpos_adr].copy()
+    p0 = cable_vertices(world, data)
+    for _ in range(int(round(1.0 / model.opt.timestep))):
+        mujoco.mj_step(model, data)
+    assert np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()
+    assert int(data.warning.number.sum()) == 0, data.warning.number
+    p1 = cable_vertices(world, data)
+    assert np.abs(p1[:2] - p0[:2]).max() < 1e-9  # clamped end stays put
+    assert np.abs(p1 - p0).max() < 5e-3  # the cable rests on the table
+    assert np.abs(data.qpos[idx.qpos_adr] - q0).max() < 1e-3  # robot holds home
+    assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "joint_1") >= 0
+    for f in world.scene.fixtures:
+        assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"fixture_{f.name}") >= 0
+
+
+def _press_scene(**fixture):
+    scene = parse_scene({
+        "cable": {"preset": "usb", "length_m": 0.6},
+        "clamp": {"position_m": [0.2, -0.5], "yaw_rad": math.pi / 2},
+        "fixtures": [{"name": "c1", "position_m": [0.2, -0.25], "yaw_rad": math.pi / 2,
+                      **fixture}],
+    })
+    presser = ('<body name="presser" mocap="true" pos="0.2 -0.25 0.05">'
+               '<geom type="box" size="0.004 0.012 0.003" rgba="1 0 0 1"/></body>')
+    world = build_world(scene, robot=False, extra_worldbody=presser)
+    return world
+
+
+def _press_and_pull(world):
+    """Lift the cable 1 cm, press it into clip c1 with a mocap presser, retract, then pull
+    the cable next to the clip with 1 N sideways, up and along the slot (1 s each).
+    Returns the seated state after each phase."""
+    model, data = world.model, world.make_data()
+    d = world.scene.cable.material.diameter_m
+    for j in range(model.njnt):  # lift the free vertices 1 cm
+        if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE and model.jnt_axis[j][2] == 1.0:
+            data.qpos[model.jnt_qposadr[j]] = 0.01
+    mujoco.mj_forward(model, data)
+    clip = world.clips["c1"]
+    ts = model.opt.timestep
+    z_high, z_low = 0.01 + d + 0.013, 0.003 + 0.9 * d
+    vert_body = model.flex_vertbodyid[model.flex_vertadr[world.flex_id]:][
+        :model.flex_vertnum[world.flex_id]]
+
+    def run(seconds, z=None, force=None):
+        for k in range(int(round(seconds / ts))):
+            if z is not None:
+                data.mocap_pos[0][2] = z(k * ts / seconds)
+            data.xfrc_applied[:] = 0
+            if force is not None:
+                p = cable_vertices(world, data)
+                i = int(np.argmin(np.linalg.norm(p[:, :2] - [0.2, -0.25], axis=1)))
+                data.xfrc_applied[vert_body[i], :3] = force
+            mujoco.mj_step(model, data)
+        data.xfrc_applied[:] = 0
+        return seated(clip, cable_vertices(world, data), 0.5 * d)
+
+    out = {"before": run(0.3, z=lambda u: z_high)}
+    out["pressed"] = run(1.0, z=lambda u: z_high + u * (z_low - z_high))
+    out["released"] = run(0.5, z=lambda u: z_low + u * 0.05)
+    out["pull_sideways"] = run(1.0, force=[1.0, 0.0, 0.0])
+    out["pull_up"] = run(1.0, force=[0.0, 0.0, 1.0])
+    out["pull_along"] = run(1.0, force=[0.0, 1.0, 0.0])
+    out["finite"] = bool(np.isfinite(data.qpos).all())
+    return out
+
+
+def test_cable_pressed_into_a_clip_stays_seated_under_1n_pulls():
+    res = _press_and_pull(_press_scene())
+    assert res["finite"]
+    assert not res["before"]
+    assert all(res[k] for k in ("pressed", "released", "pull_sideways", "pull_up",
+                                "pull_along")), res
+
+
+def test_a_clip_without_lips_loses_the_cable_under_an_upward_pull(monkeypatch):
+    monkeypatch.setattr(fixtures_mod, "LIP_RATIO", 1.3)  # entrance wider than the slot
+    res = _press_and_pull(_press_scene(slot_width_m=1.1 * DLO_PRESETS["usb"].diameter_m))
+    assert res["released"]
+    assert not res["pull_up"], res
+
+
+def test_seated_geometry():
+    scene = parse_scene({"fixtures": [{"name": "c", "position_m": [0.5, 0.0], "yaw_rad": 0.0}]})
+    clip = clip_geometry(scene.fixture("c"), scene)
+    r = DLO_PRESETS["usb"].radius_m
+    along = np.array([[0.4, 0.0, r], [0.6, 0.0, r]])
+    assert seated(clip, along, r)
+    assert not seated(clip, along + [0, 0.004, 0], r)  # beside the slot
+    assert not seated(clip, along + [0, 0, 0.01], r)  # above the lips
+    across = np.array([[0.5, -0.1, r], [0.5, 0.1, r]])  # crosses the slot at right angles
+    assert seated(clip, across, r)  # it passes through the slot region (walls would stop it)
+    assert clip.slot_width_m == pytest.approx(0.9 * 0.004)
+    assert clip.entrance_m == pytest.approx(0.75 * 0.004)
