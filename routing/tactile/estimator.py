@@ -16,16 +16,10 @@ import cv2
 import numpy as np
 
 from routing.errors import TactileError
-from routing.tactile.geometry import (
-    check_pose,
-    depth_to_points,
-    pixel_to_sensor_xy,
-    pose_at_x0,
-    transform_points,
-)
+from routing.tactile.geometry import check_pose, depth_to_points, pose_at_x0, transform_points
 from routing.tactile.linefit import LineFit, elongation, fit_line
 from routing.tactile.params import TactileParams
-from routing.tactile.segmentation import Gmm1d, Segmentation, segment_contact
+from routing.tactile.segmentation import Segmentation, segment_contact
 
 _FLOAT_KINDS = "f"
 #: Above this fraction of contact pixels the GMM's premise (the non-contact gel is the
@@ -70,6 +64,7 @@ class TactileEstimate:
     points1_in_0_m: np.ndarray | None = field(default=None, repr=False)
     masks: tuple[np.ndarray | None, np.ndarray | None] = field(default=(None, None), repr=False)
     fit: LineFit | None = field(default=None, repr=False)
+    stage_ms: dict[str, float] = field(default_factory=dict, repr=False)
 
     def to_json(self, frame: int | None = None) -> dict[str, Any]:
         """JSON-serialisable dict with the keys of the replay output."""
@@ -134,18 +129,24 @@ def marker_shear_mm(markers_px: np.ndarray, markers_init_px: np.ndarray, mask: n
     if markers_px.shape != markers_init_px.shape:
         raise TactileError(f"markers: {markers_px.shape} now vs {markers_init_px.shape} at rest; "
                            "expected the same (M, 2)")
-    ok = np.isfinite(markers_px).all(axis=1) & np.isfinite(markers_init_px).all(axis=1)
     k = max(params.closing_size_px, 1)
-    dil = cv2.dilate(mask, np.ones((k, k), np.uint8)) if mask.any() else mask
+    dil = cv2.dilate(mask, np.ones((k, k), np.uint8))
     rows, cols = params.image_shape
-    c = np.clip(np.nan_to_num(markers_px[:, 0]), 0, cols - 1).astype(int)
-    r = np.clip(np.nan_to_num(markers_px[:, 1]), 0, rows - 1).astype(int)
-    inside = ok & (dil[r, c] != 0)
+    now = np.nan_to_num(markers_px, nan=-1.0, posinf=-1.0, neginf=-1.0)
+    c = np.clip(now[:, 0], 0, cols - 1).astype(np.intp)
+    r = np.clip(now[:, 1], 0, rows - 1).astype(np.intp)
+    inside = dil[r, c] != 0
+    inside &= np.isfinite(markers_px).all(axis=1) & np.isfinite(markers_init_px).all(axis=1)
     if not inside.any():
         return np.zeros(2)
-    now = pixel_to_sensor_xy(markers_px[inside, 1], markers_px[inside, 0], params)
-    init = pixel_to_sensor_xy(markers_init_px[inside, 1], markers_init_px[inside, 0], params)
-    return (now - init).mean(axis=0) * 1e3
+    d_col, d_row = (markers_px[inside] - markers_init_px[inside]).mean(axis=0)
+    # x = (0.5 - row / rows) * gel_x, y = (-0.5 + col / cols) * gel_y  (linear: means commute)
+    return np.array([-d_row / rows * params.gel_size_m[0], d_col / cols * params.gel_size_m[1]]) * 1e3
+
+
+def _to_ms(stages: dict[str, float]) -> None:
+    for k in stages:
+        stages[k] *= 1e3
 
 
 class TactileEstimator:
@@ -161,12 +162,10 @@ class TactileEstimator:
     def __init__(self, params: TactileParams | None = None) -> None:
         self.params = params if params is not None else TactileParams()
         self._theta_mm: np.ndarray | None = None
-        self._gmm: list[Gmm1d | None] = [None, None]
 
     def reset(self) -> None:
-        """Forget the warm start (e.g. after the cable was released)."""
+        """Forget the line fit's warm start (e.g. after the cable was released)."""
         self._theta_mm = None
-        self._gmm = [None, None]
 
     def estimate(self, depth0: np.ndarray, depth1: np.ndarray, pose_1_in_0: np.ndarray,
                  markers0: tuple[np.ndarray, np.ndarray] | None = None,
@@ -196,13 +195,11 @@ class TactileEstimator:
         if reasons:
             return self._fail("; ".join(reasons), t_start)
 
-        segs: list[Segmentation] = []
-        for k in (0, 1):
-            seg = segment_contact(depths[k], prm, init=self._gmm[k])
-            g = seg.gmm
-            # keep the warm start only from a plausible fit (both components populated)
-            self._gmm[k] = g if g is not None and min(g.weights) > 0.01 else None
-            segs.append(seg)
+        t_check = time.perf_counter()
+        # The GMM is fitted afresh each frame (deterministic, no drift between frames);
+        # only the line fit is warm-started.
+        segs = [segment_contact(depths[k], prm) for k in (0, 1)]
+        t_seg = time.perf_counter()
 
         pts0 = depth_to_points(depths[0], segs[0].mask, prm)
         pts1_s1 = depth_to_points(depths[1], segs[1].mask, prm)
@@ -211,7 +208,7 @@ class TactileEstimator:
         pose_c[2, 3] = min(max(pose_c[2, 3], lo), hi)
         pts1 = transform_points(pts1_s1, pose_c)
 
-        normal = tuple(self._normal_proxy_mm(depths[k], segs[k]) for k in (0, 1))
+        normal = (self._normal_proxy_mm(pts0, segs[0]), self._normal_proxy_mm(pts1_s1, segs[1]))
         shear: list[np.ndarray | None] = []
         for k in (0, 1):
             if marks[k] is None or marks[k][0] is None or marks[k][1] is None:
@@ -219,12 +216,17 @@ class TactileEstimator:
             else:
                 shear.append(marker_shear_mm(marks[k][0], marks[k][1], segs[k].mask, prm))
         n_pts = (pts0.shape[0], pts1.shape[0])
-        common = dict(n_points=n_pts, normal_proxy_mm=normal, shear_mm=tuple(shear),
+        t_pts = time.perf_counter()
+        stages = {"check": t_check - t_start, "segment": t_seg - t_check, "points_force_shear": t_pts - t_seg}
+        common = dict(n_points=n_pts, stage_ms=stages, normal_proxy_mm=normal, shear_mm=tuple(shear),
                       thresholds=(segs[0].threshold, segs[1].threshold),
                       masks=(segs[0].mask, segs[1].mask), points0_m=pts0)
 
         why = self._contact_reason(pts0, pts1, segs)
+        t_contact = time.perf_counter()
+        stages["contact_check"] = t_contact - t_pts
         if why:
+            _to_ms(stages)
             return TactileEstimate(good_contact=False, reason=why, axis=None, point=None, radius_m=None,
                                    pose=None, delta_p_m=None, points1_in_0_m=pts1,
                                    time_ms=(time.perf_counter() - t_start) * 1e3, **common)
@@ -232,6 +234,8 @@ class TactileEstimator:
         fit = fit_line(pts0, pts1, prm, theta0_mm=self._theta_mm)
         self._theta_mm = fit.theta_mm
         pose6 = pose_at_x0(fit.axis, fit.point)
+        stages["line_fit"] = time.perf_counter() - t_contact
+        _to_ms(stages)
         return TactileEstimate(good_contact=True, reason=None, axis=fit.axis, point=fit.point,
                                radius_m=fit.radius_m, pose=pose6, delta_p_m=fit.delta_p_m,
                                points1_in_0_m=pts1 + fit.delta_p_m, fit=fit,
@@ -266,11 +270,12 @@ class TactileEstimator:
         return (f"contact not elongated: PCA eigenvalue ratio {best:.1f} <= {prm.min_elongation} "
                 "(not a cable-like line contact)")
 
-    def _normal_proxy_mm(self, depth: np.ndarray, seg: Segmentation) -> float:
-        if not seg.mask.any():
+    def _normal_proxy_mm(self, pts_own_frame: np.ndarray, seg: Segmentation) -> float:
+        """Mean depth of the (subsampled) contact pixels above the gel plane, mm."""
+        if pts_own_frame.shape[0] == 0:
             return 0.0
-        mean_depth = cv2.mean(depth, mask=seg.mask)[0]
-        return float((mean_depth - seg.plane_depth) * self.params.depth_unit_m * 1e3)
+        mean_depth_mm = -float(pts_own_frame[:, 2].mean()) * 1e3
+        return mean_depth_mm - seg.plane_depth * self.params.depth_unit_m * 1e3
 
     def _fail(self, reason: str, t_start: float) -> TactileEstimate:
         return TactileEstimate(good_contact=False, reason=reason, axis=None, point=None, radius_m=None,

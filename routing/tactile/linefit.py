@@ -44,49 +44,40 @@ class LineFit:
     theta_mm: np.ndarray      # raw solution (mm units), for warm starts
 
 
-def _cost_and_grad(theta: np.ndarray, pts: np.ndarray, n0: int, params: TactileParams,
+def _cost_and_grad(theta: np.ndarray, pts_t: np.ndarray, n0: int, params: TactileParams,
                    ) -> tuple[float, np.ndarray]:
+    """Cost of eq. (3) and its gradient; ``pts_t`` is (3, n) in mm, sensor 1's from column n0.
+
+    Uses d_i^2 = |v_i|^2 - (v_i . psi)^2 / |psi|^2 with v_i = o_i - xi, which equals the
+    cross-product form of the paper; w_i = v_i - (v_i . psi) psi / |psi|^2 is the
+    perpendicular from the axis, and dd/dv = w/d, dd/dpsi = -(v . psi) w / (|psi|^2 d).
+    """
     psi = theta[0:3]
-    xi = theta[3:6]
     r = theta[6]
     dp = theta[7:10]
-    n = pts.shape[0]
-    v = pts - xi
+    n = pts_t.shape[1]
+    v = pts_t - theta[3:6, None]
     if n0 < n:
-        v[n0:] += dp
-    px, py, pz = psi
-    vx, vy, vz = v[:, 0], v[:, 1], v[:, 2]
-    # u = v x psi
-    ux = vy * pz - vz * py
-    uy = vz * px - vx * pz
-    uz = vx * py - vy * px
-    un = np.sqrt(ux * ux + uy * uy + uz * uz) + 1e-12
-    pn = float(np.sqrt(px * px + py * py + pz * pz)) + 1e-12
-    d = un / pn
+        v[:, n0:] += dp[:, None]
+    pp = float(psi @ psi)
+    vp = psi @ v
+    t = vp / pp
+    w = v - psi[:, None] * t
+    d = np.sqrt(np.einsum("ij,ij->j", w, w)) + 1e-12
     e = d - r
     cost = 0.5 * float(e @ e) / n
+    py, pz = psi[1], psi[2]
     cost += 0.5 * (params.w_radius * r * r + params.w_axis * (py * py + pz * pz)
                    + params.w_delta_p * float(dp @ dp))
-    g = np.zeros(N_THETA)
-    c = e / (n * un * pn)      # weight of (u_hat x .) terms, includes 1/|u| for u_hat
-    cx, cy, cz = c * ux, c * uy, c * uz  # c * u  (= e/n * u_hat/|psi|)
-    # d(d)/d(psi) = (u_hat x v)/|psi| - d psi/|psi|^2
-    gpsi = np.array([
-        float(cy @ vz - cz @ vy),
-        float(cz @ vx - cx @ vz),
-        float(cx @ vy - cy @ vx),
-    ]) - (float(e @ d) / n) * psi / (pn * pn)
-    # d(d)/d(xi) = (u_hat x psi)/|psi|, summed with weights: (sum c u) x psi
-    sx, sy, sz = float(cx.sum()), float(cy.sum()), float(cz.sum())
-    gxi = np.array([sy * pz - sz * py, sz * px - sx * pz, sx * py - sy * px])
-    g[0:3] = gpsi
+    q = e / (n * d)
+    wq = w @ q
+    g = np.empty(N_THETA)
+    g[0:3] = -(w @ (q * t))
     g[1] += params.w_axis * py
     g[2] += params.w_axis * pz
-    g[3:6] = gxi
+    g[3:6] = -wq
     g[6] = -float(e.sum()) / n + params.w_radius * r
-    if n0 < n:
-        tx, ty, tz = float(cx[n0:].sum()), float(cy[n0:].sum()), float(cz[n0:].sum())
-        g[7:10] = -np.array([ty * pz - tz * py, tz * px - tx * pz, tx * py - ty * px])
+    g[7:10] = (w[:, n0:] @ q[n0:]) if n0 < n else 0.0
     g[7:10] += params.w_delta_p * dp
     return cost, g
 
@@ -94,8 +85,8 @@ def _cost_and_grad(theta: np.ndarray, pts: np.ndarray, n0: int, params: TactileP
 def line_fit_cost(theta_mm: np.ndarray, points0_mm: np.ndarray, points1_mm: np.ndarray,
                   params: TactileParams) -> tuple[float, np.ndarray]:
     """Cost of eq. (3) and its analytic gradient at ``theta_mm`` (mm units); for tests."""
-    pts = np.vstack([points0_mm, points1_mm])
-    return _cost_and_grad(np.asarray(theta_mm, dtype=float), pts, points0_mm.shape[0], params)
+    pts_t = np.ascontiguousarray(np.vstack([points0_mm, points1_mm]).T)
+    return _cost_and_grad(np.asarray(theta_mm, dtype=float), pts_t, points0_mm.shape[0], params)
 
 
 def initial_theta_mm(points0_mm: np.ndarray, points1_mm: np.ndarray) -> np.ndarray:
@@ -111,36 +102,33 @@ def initial_theta_mm(points0_mm: np.ndarray, points1_mm: np.ndarray) -> np.ndarr
     return theta
 
 
-def _jacobian(theta: np.ndarray, pts: np.ndarray, n0: int) -> np.ndarray:
+def _jacobian(theta: np.ndarray, pts_t: np.ndarray, n0: int) -> np.ndarray:
     """(n, 10) Jacobian of the residuals e_i = d_i - r with respect to theta (mm units)."""
-    psi, xi, dp = theta[0:3], theta[3:6], theta[7:10]
-    v = pts - xi
-    if n0 < pts.shape[0]:
-        v[n0:] += dp
-    u = np.cross(v, psi)
-    un = np.linalg.norm(u, axis=1) + 1e-12
-    pn = float(np.linalg.norm(psi)) + 1e-12
-    uh = u / un[:, None]
-    d = un / pn
-    jac = np.zeros((pts.shape[0], N_THETA))
-    jac[:, 0:3] = np.cross(uh, v) / pn - (d / (pn * pn))[:, None] * psi
-    jac[:, 3:6] = np.cross(uh, psi) / pn
+    psi = theta[0:3]
+    n = pts_t.shape[1]
+    v = pts_t - theta[3:6, None]
+    if n0 < n:
+        v[:, n0:] += theta[7:10, None]
+    t = (psi @ v) / float(psi @ psi)
+    w = v - psi[:, None] * t
+    wd = (w / (np.sqrt(np.einsum("ij,ij->j", w, w)) + 1e-12)).T
+    jac = np.zeros((n, N_THETA))
+    jac[:, 0:3] = -wd * t[:, None]
+    jac[:, 3:6] = -wd
     jac[:, 6] = -1.0
-    if n0 < pts.shape[0]:
-        jac[n0:, 7:10] = -jac[n0:, 3:6]
+    jac[n0:, 7:10] = wd[n0:]
     return jac
 
 
-def _preconditioner(theta: np.ndarray, pts: np.ndarray, n0: int, params: TactileParams,
-                    mean_x: float) -> np.ndarray:
+def _preconditioner(theta: np.ndarray, pts_t: np.ndarray, n0: int, params: TactileParams) -> np.ndarray:
     """M with M^T H M ~ I for the Gauss-Newton Hessian H of the cost plus the constraints.
 
     SLSQP starts its quasi-Newton Hessian from the identity at every call; solving for
     z with theta = theta0 + M z makes that start nearly exact, so a warm-started fit
     converges in a few iterations instead of tens (the r / xi_z / delta_z valley is flat).
     """
-    jac = _jacobian(theta, pts, n0)
-    h = jac.T @ jac / pts.shape[0]
+    jac = _jacobian(theta, pts_t, n0)
+    h = jac.T @ jac / pts_t.shape[1]
     h[6, 6] += params.w_radius
     h[1, 1] += params.w_axis
     h[2, 2] += params.w_axis
@@ -159,7 +147,7 @@ def _preconditioner(theta: np.ndarray, pts: np.ndarray, n0: int, params: Tactile
 
 def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams,
              theta0_mm: np.ndarray | None = None, max_iter: int = 100,
-             precondition: bool = True, ftol: float = 1e-10) -> LineFit:
+             precondition: bool = True, ftol: float = 1e-7) -> LineFit:
     """Solve eq. (3) by SLSQP with the analytic gradient.
 
     ``points0_m`` (N0, 3) and ``points1_m`` (N1, 3) are contact points in sensor 0's frame
@@ -183,8 +171,9 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
     theta0 = initial_theta_mm(p0, p1) if theta0_mm is None else np.asarray(theta0_mm, dtype=float)
     theta0 = np.clip(theta0, lo, hi)
     theta0[3] = mean_x
+    pts_t = np.ascontiguousarray(pts.T)
     if precondition:
-        m = _preconditioner(theta0, pts, n0, params, mean_x)
+        m = _preconditioner(theta0, pts_t, n0, params)
     else:
         m = np.eye(N_THETA)
     has_lo = np.flatnonzero(np.isfinite(lo))
@@ -193,7 +182,7 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
     b_ineq = np.concatenate([lo[has_lo] - theta0[has_lo], theta0[has_hi] - hi[has_hi]])
 
     def fun(z: np.ndarray) -> tuple[float, np.ndarray]:
-        c, g = _cost_and_grad(theta0 + m @ z, pts, n0, params)
+        c, g = _cost_and_grad(theta0 + m @ z, pts_t, n0, params)
         return c, m.T @ g
 
     def eq(z: np.ndarray) -> np.ndarray:
@@ -248,6 +237,6 @@ def elongation(points: np.ndarray) -> float:
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     if pts.shape[0] < 3:
         return 0.0
-    cov = np.cov((pts - pts.mean(axis=0)).T)
-    ev = np.linalg.eigvalsh(cov)
+    c = pts - pts.mean(axis=0)
+    ev = np.linalg.eigvalsh(c.T @ c)
     return float(ev[2] / ev[1]) if ev[1] > 0 else float("inf")

@@ -41,83 +41,75 @@ class Gmm1d:
 
 
 def fit_gmm_1d(values: np.ndarray, init: Gmm1d | None = None, max_iter: int = 100,
-               tol: float = 1e-5, min_sigma: float = 1e-3, n_bins: int = 256) -> Gmm1d:
+               tol: float = 1e-3, min_sigma: float = 1e-3, n_bins: int = 128) -> Gmm1d:
     """Fit a two-component Gaussian mixture to 1-D ``values`` by EM.
 
-    The EM runs on a histogram of ``n_bins`` equal bins over the data range (weighted by
-    the counts), which is exact up to the bin width (range/256: a few thousandths of the
-    background sigma on real frames) and makes an iteration cost O(bins), not O(samples).
-    ``init`` warm-starts from a previous fit; otherwise the components start from a 1-D
-    2-means split of the data. Stops when the mean log-likelihood per sample improves by
-    less than ``tol``. ``min_sigma`` (depth units) keeps a component from collapsing.
+    The EM runs on a histogram of ``n_bins`` equal bins over the data range, weighted by
+    the counts: exact up to the bin width (range / 128, about 2 % of the non-contact sigma
+    on real frames; the threshold moves by < 0.01 depth units) and an iteration costs
+    O(bins) instead of O(samples). Without ``init`` the components start from Otsu's split
+    of the histogram (the optimal 1-D 2-means partition). Stops when the mean
+    log-likelihood per sample improves by less than ``tol`` (1e-3: scikit-learn's default
+    criterion; the threshold is then within ~0.01 depth units of the converged one on
+    typical frames, a few tenths at worst, well below the 1-unit minimum margin). ``min_sigma`` (depth units)
+    keeps a component from collapsing onto one value.
     """
     x = np.asarray(values, dtype=np.float64).ravel()
     n = x.size
     x_min, x_max = float(x.min()), float(x.max())
-    if x_max - x_min < 1e-9:
-        w = np.array([1.0, 0.0])
-        return Gmm1d(weights=w, means=np.array([x_min, x_min]), sigmas=np.array([min_sigma, min_sigma]),
-                     n_iter=0, log_likelihood=0.0)
+    if not x_max - x_min > 1e-6:
+        return Gmm1d(weights=np.array([1.0, 0.0]), means=np.array([x_min, x_min]),
+                     sigmas=np.array([min_sigma, min_sigma]), n_iter=0, log_likelihood=0.0)
     width = (x_max - x_min) / n_bins
-    idx = np.minimum(((x - x_min) / width).astype(np.intp), n_bins - 1)
+    idx = np.minimum(((x - x_min) * (1.0 / width)).astype(np.intp), n_bins - 1)
     counts = np.bincount(idx, minlength=n_bins).astype(float)
     used = counts > 0
     cnt = counts[used]
     c = x_min + (np.flatnonzero(used) + 0.5) * width
     var_floor = min_sigma**2
     if init is not None:
-        w0, w1 = (float(v) for v in init.weights)
-        m0, m1 = (float(v) for v in init.means)
-        v0, v1 = (max(float(s) ** 2, var_floor) for s in init.sigmas)
-        w0, w1 = max(w0, 1e-3), max(w1, 1e-3)
+        w = np.maximum(init.weights.astype(float), 1e-3)
+        m = init.means.astype(float).copy()
+        v = np.maximum(init.sigmas.astype(float) ** 2, var_floor)
     else:
-        split = _two_means_split(np.sort(x))
-        xs = np.sort(x)
-        lo, hi = xs[:split], xs[split:]
-        w0, w1 = lo.size / n, hi.size / n
-        m0, m1 = float(lo.mean()), float(hi.mean())
-        v0, v1 = max(float(lo.var()), var_floor), max(float(hi.var()), var_floor)
+        w, m, v = _otsu_init(cnt, c, var_floor)
     prev = -np.inf
     ll = -np.inf
     it = 0
     for it in range(1, max_iter + 1):  # noqa: B007 - it is reported
-        a0 = w0 / np.sqrt(2.0 * np.pi * v0)
-        a1 = w1 / np.sqrt(2.0 * np.pi * v1)
-        p0 = a0 * np.exp(-0.5 * (c - m0) ** 2 / v0)
-        p1 = a1 * np.exp(-0.5 * (c - m1) ** 2 / v1)
-        s = p0 + p1 + 1e-300
+        diff = c - m[:, None]
+        # the exponent is clipped at -300 so that far tails never produce subnormal floats,
+        # whose arithmetic is ~100x slower; exp(-300) is already negligible
+        expo = np.maximum((-0.5 / v)[:, None] * diff * diff, -300.0)
+        p = (w / np.sqrt(2.0 * np.pi * v))[:, None] * np.exp(expo)
+        s = p.sum(axis=0) + 1e-300
         ll = float(cnt @ np.log(s)) / n
-        r0 = cnt * p0 / s
-        r1 = cnt - r0
-        n0, n1 = float(r0.sum()) + 1e-12, float(r1.sum()) + 1e-12
-        w0, w1 = n0 / n, n1 / n
-        m0, m1 = float(r0 @ c) / n0, float(r1 @ c) / n1
-        v0 = max(float(r0 @ (c - m0) ** 2) / n0, var_floor)
-        v1 = max(float(r1 @ (c - m1) ** 2) / n1, var_floor)
+        resp = p * (cnt / s)
+        nk = resp.sum(axis=1) + 1e-12
+        w = nk / n
+        m = (resp @ c) / nk
+        diff = c - m[:, None]
+        v = np.maximum(np.einsum("ij,ij->i", resp, diff * diff) / nk, var_floor)
         if ll - prev < tol:
             break
         prev = ll
-    return Gmm1d(weights=np.array([w0, w1]), means=np.array([m0, m1]),
-                 sigmas=np.sqrt([v0, v1]), n_iter=it, log_likelihood=ll)
+    return Gmm1d(weights=w, means=m, sigmas=np.sqrt(v), n_iter=it, log_likelihood=ll)
 
 
-def _two_means_split(xs: np.ndarray, iters: int = 10) -> int:
-    """Index splitting sorted ``xs`` into two clusters by Lloyd's 1-D 2-means."""
-    n = xs.size
-    if n < 2 or xs[0] == xs[-1]:
-        return max(1, n // 2)
-    csum = np.concatenate([[0.0], np.cumsum(xs)])
-    t = 0.5 * (xs[0] + xs[-1])
-    split = n // 2
-    for _ in range(iters):
-        split = int(np.clip(np.searchsorted(xs, t, side="right"), 1, n - 1))
-        m_lo = csum[split] / split
-        m_hi = (csum[n] - csum[split]) / (n - split)
-        t_new = 0.5 * (m_lo + m_hi)
-        if t_new == t:
-            break
-        t = t_new
-    return split
+def _otsu_init(cnt: np.ndarray, c: np.ndarray, var_floor: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Weights, means, variances of the two sides of Otsu's split of a histogram."""
+    total = cnt.sum()
+    c0 = np.cumsum(cnt)[:-1]
+    s0 = np.cumsum(cnt * c)[:-1]
+    c1 = total - c0
+    m0 = s0 / c0
+    m1 = (float(cnt @ c) - s0) / c1
+    k = int(np.argmax(c0 * c1 * (m0 - m1) ** 2))
+    lo, hi = slice(0, k + 1), slice(k + 1, None)
+    w = np.array([c0[k], c1[k]]) / total
+    m = np.array([m0[k], m1[k]])
+    v = np.array([float(cnt[lo] @ (c[lo] - m[0]) ** 2) / c0[k], float(cnt[hi] @ (c[hi] - m[1]) ** 2) / c1[k]])
+    return w, m, np.maximum(v, var_floor)
 
 
 @dataclass(frozen=True)
