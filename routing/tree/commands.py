@@ -259,6 +259,9 @@ def run_configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--realtime", action="store_true", help="pace the sim to real time")
     parser.add_argument("--max-time", type=float, default=None, metavar="S",
                         help="time limit in backend seconds (default: run.max_time_s or 120)")
+    parser.add_argument("--hardware-config", type=Path, default=None, metavar="FILE",
+                        help="hardware description file (hardware backend; default: "
+                             "$ROUTING_HARDWARE_CONFIG)")
 
 
 def run_main(args: argparse.Namespace) -> int:
@@ -281,7 +284,9 @@ def run_main(args: argparse.Namespace) -> int:
         out = Path("runs") / f"{Path(args.file).stem}-{time.strftime('%Y%m%d-%H%M%S')}"
     cfg = RunConfig(backend=args.backend, seed=args.seed, out_dir=out, viewer=args.viewer,
                     video=args.video, realtime=args.realtime, max_time_s=args.max_time,
-                    status_stream=sys.stderr)
+                    status_stream=sys.stderr, hardware_config=args.hardware_config)
+    if args.hardware_config is not None and args.backend != "hardware":
+        raise ConfigError("--hardware-config is only for --backend hardware")
     result = run_tree(tf, cfg)
     print(summary_text(result))
     print(f"  results in {out}/result.json, {out}/ticks.jsonl")

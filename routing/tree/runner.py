@@ -48,6 +48,7 @@ class RunConfig:
     max_time_s: float | None = None  # overrides run.max_time_s of the file
     status_stream: TextIO | None = None  # live status line (only when it is a tty)
     log_stream: TextIO | None = None  # errors and warnings (default: stderr)
+    hardware_config: Path | None = None  # --hardware-config (hardware backend only)
     video_fps: float = 30.0
     video_size: tuple[int, int] = (640, 480)
 
@@ -143,9 +144,13 @@ def run_tree(tree_file: TreeFile, cfg: RunConfig) -> dict[str, Any]:
         else:
             note("warning: scene: could not be parsed into a SceneConfig (routing.scene not "
                  "available); the backend uses its default scene")
-    options: dict[str, Any] = {"seed": cfg.seed, "realtime": cfg.realtime}
-    if cfg.backend != "hardware":
+    options: dict[str, Any] = {"seed": cfg.seed}
+    if cfg.backend == "hardware":
+        if cfg.hardware_config is not None:
+            options["hardware_config"] = cfg.hardware_config
+    else:  # hardware always runs in real time (its factory's default)
         options["scene"] = scene
+        options["realtime"] = cfg.realtime
     bundle: BackendBundle = create_backend(cfg.backend, **options)
     backend = bundle.backend
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 
 import numpy as np
@@ -120,12 +121,17 @@ def test_success_needs_the_criteria_too(write, tmp_path, fake_backend, capsys):
 def test_hardware_ignores_the_scene_with_a_warning(data_dir, tmp_path, fake_backend, capsys):
     out = tmp_path / "run"
     code, _, err = _run([str(data_dir / "with_includes.yaml"), "--backend", "hardware", "--out",
-                         str(out)], capsys)
+                         str(out), "--hardware-config", str(tmp_path / "hw.yaml")], capsys)
     assert "the scene: section is ignored on the hardware backend" in err
     result, _ = _read(out)
     assert any("ignored on the hardware backend" in n for n in result["notes"])
     assert fake_backend["bundle"].info["scene"] is False
+    # the hardware factory gets its config file, and no scene or realtime override
+    assert fake_backend["bundle"].info["options"] == ["hardware_config"]
     assert code == 0
+    code, _, err = _run([str(data_dir / "run_ok.yaml"), "--backend", "fake", "--hardware-config",
+                         "x.yaml"], capsys)
+    assert code == 2 and "--hardware-config is only for --backend hardware" in err
 
 
 def test_sim_backend_receives_the_scene(data_dir, tmp_path, fake_backend, capsys):
@@ -205,3 +211,27 @@ def test_unknown_backend_and_bad_max_time(data_dir, capsys):
     assert code == 2 and "--backend: unknown backend 'mars'; valid: hardware, sim" in err
     code, _, err = _run([str(data_dir / "run_ok.yaml"), "--max-time", "-1"], capsys)
     assert code == 2 and "--max-time must be > 0 s" in err
+
+
+class _Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_live_status_line_on_a_terminal(data_dir, fake_backend, monkeypatch):
+    from routing.tree import runner
+    from routing.tree.loader import load_tree
+
+    clock = iter(range(0, 10**6))
+    monkeypatch.setattr(runner.time, "perf_counter", lambda: next(clock) * 0.05)
+    tty = _Tty()
+    result = runner.run_tree(load_tree(data_dir / "run_ok.yaml"),
+                             runner.RunConfig(backend="fake", status_stream=tty,
+                                              log_stream=io.StringIO()))
+    text = tty.getvalue()
+    assert result["status"] == "SUCCESS"
+    lines = [chunk for chunk in text.split("\r") if chunk.strip("\x1b[K")]
+    assert len(lines) >= 5
+    assert "RUNNING  /main/Counter" in lines[0] and "real time]" in lines[0]
+    assert any("/main/timeout/MoveHand" in chunk for chunk in lines)
+    assert text.endswith("\r\x1b[K")  # the line is cleared before the summary
