@@ -67,6 +67,17 @@ def _options_xml(timestep_s: float) -> str:
             f'cone="elliptic" tolerance="1e-6" iterations="50"/>')
 
 
+def _camera_xml(name: str, pos: tuple, target: tuple, up: tuple = (0.0, 0.0, 1.0)) -> str:
+    """A fixed camera at ``pos`` looking at ``target`` (W, m)."""
+    p, t = np.asarray(pos, float), np.asarray(target, float)
+    z = (p - t) / np.linalg.norm(p - t)  # MuJoCo cameras look along -z
+    x = np.cross(np.asarray(up, float), z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    axes = " ".join(f"{v:.4f}" for v in (*x, *y))
+    return f'<camera name="{name}" pos="{p[0]:.4f} {p[1]:.4f} {p[2]:.4f}" xyaxes="{axes}"/>'
+
+
 def scene_xml(scene: SceneConfig, timestep_s: float = DEFAULT_TIMESTEP_S,
               extra_worldbody: str = "", extra_default: str = "") -> str:
     """Full MJCF text of the scene without the robot (table, clamp, cable, clips)."""
@@ -80,7 +91,8 @@ def scene_xml(scene: SceneConfig, timestep_s: float = DEFAULT_TIMESTEP_S,
   </default>
   <worldbody>
     <light name="top" pos="{cx:.3g} {cy:.3g} 1.5" dir="0 0 -1" directional="true"/>
-    <camera name="overview" pos="{cx + 1.2:.3g} {cy:.3g} 0.9" xyaxes="0 1 0 -0.6 0 0.8"/>
+    {_camera_xml("overview", (cx + 0.9, cy - 1.0, 0.75), (cx, cy, 0.05))}
+    {_camera_xml("top", (cx, cy, 1.6), (cx, cy, 0.0), up=(1.0, 0.0, 0.0))}
     {table_xml(scene)}
     {cable_xml(scene, CABLE_NAME, extra=clamp_visual_xml(scene))}
     {clips}
