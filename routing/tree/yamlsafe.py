@@ -229,7 +229,37 @@ def load_yaml_text(text: str, file: str = "<string>") -> YNode:
             f"{_mark(file, documents[1].start_mark)}: more than one YAML document (---); "
             "a tree file holds exactly one"
         )
+    _check_expanded_size(documents[0], file)
     return _Converter(file).convert(documents[0])
+
+
+def _check_expanded_size(root: Node, file: str) -> None:
+    """Count the values after alias expansion without expanding (shared nodes memoised)."""
+    memo: dict[int, int] = {}
+    active: set[int] = set()
+
+    def size(node: Node) -> int:
+        key = id(node)
+        if key in memo:
+            return memo[key]
+        if key in active:
+            raise ConfigError(f"{_mark(file, node.start_mark)}: recursive alias (a value that "
+                              "contains itself)")
+        active.add(key)
+        if isinstance(node, SequenceNode):
+            n = 1 + sum(size(c) for c in node.value)
+        elif isinstance(node, MappingNode):
+            n = 1 + sum(size(k) + size(v) for k, v in node.value)
+        else:
+            n = 1
+        active.discard(key)
+        memo[key] = n
+        if n > MAX_NODES:
+            raise ConfigError(f"{_mark(file, node.start_mark)}: document expands to more than "
+                              f"{MAX_NODES} values (alias bomb or huge file)")
+        return n
+
+    size(root)
 
 
 def load_yaml(path: str | Path, display_name: str | None = None) -> YNode:

@@ -111,3 +111,8 @@ def test_merge_keys_and_non_finite_numbers():
         load_yaml_text("base: &b {x: 1}\nc: {<<: *b}\n", "f.yaml")
     with pytest.raises(ConfigError, match=r"^f.yaml:1:4: '.nan' is not a finite number"):
         load_yaml_text("a: .nan\n", "f.yaml")
+
+
+def test_recursive_alias_is_rejected():
+    with pytest.raises(ConfigError, match=r"^f.yaml:1:\d+: recursive alias"):
+        load_yaml_text("a: &x [1, *x]\n", "f.yaml")
