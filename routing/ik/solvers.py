@@ -370,7 +370,8 @@ def solve_dls(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Objecti
     """Weighted damped least squares (Buss 2004), joint limits by clipping.
 
     Step: dq = (A^T A + damping^2 I)^-1 A^T (-r) (= A^T (A A^T + damping^2 I)^-1 (-r)),
-    then q <- clip(q + dq). Stops when the clipped joint step is below ``tol`` rad.
+    then q <- clip(q + dq). Stops when the clipped joint step is below ``tol`` rad and
+    returns the last iterate (as the classical method; clipping can make it worse than q0).
     """
     problem, q, lo, hi = _prepare(kin, q0, objectives, bounds)
     max_iter = DEFAULT_MAX_ITER["dls"] if max_iter is None else int(max_iter)
@@ -383,7 +384,7 @@ def solve_dls(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Objecti
     while it < max_iter:
         it += 1
         r, A = problem.residual_jacobian(q)
-        dq = _spd_solve(A.T @ A + reg, -(A.T @ r))
+        dq = _spd_solve(A.T.dot(A) + reg, -(A.T.dot(r)))
         q_new = np.clip(q + dq, lo, hi)
         step = float(np.linalg.norm(q_new - q))
         q = q_new

@@ -1,0 +1,183 @@
+"""Every objective's error Jacobian against central finite differences, and bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from routing.backend import HAND_FRAME, INDEX_TIP_FRAME, THUMB_TIP_FRAME
+from routing.errors import IKError
+from routing.ik import (
+    FramePoseInFrame,
+    HandPoseInWorld,
+    Objective,
+    RelativeTipPositionInHand,
+    RobotKinematics,
+    TipPoseInHand,
+    TipPoseInWorld,
+    solve,
+)
+from routing.ik.solvers import Problem
+from routing.ik.tasks import INITIAL_Q_RAD
+
+POINT = np.array([0.003, -0.012, 0.002])
+
+
+@pytest.fixture(scope="module")
+def kin() -> RobotKinematics:
+    return RobotKinematics()
+
+
+def _random_pose(rng: np.random.Generator) -> np.ndarray:
+    a = rng.normal(size=3)
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    th = np.linalg.norm(a)
+    R = np.eye(3) + np.sin(th) / th * K + (1 - np.cos(th)) / th**2 * K @ K
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = rng.normal(scale=0.3, size=3)
+    return T
+
+
+def _objectives(rng):
+    w6, w3 = np.ones(6), np.ones(3)
+    return [
+        TipPoseInWorld("index", _random_pose(rng), w6),
+        TipPoseInWorld("thumb", _random_pose(rng), w6, point_in_tip=POINT),
+        HandPoseInWorld(_random_pose(rng), w6),
+        TipPoseInHand(INDEX_TIP_FRAME, _random_pose(rng), w6, point_in_tip=POINT),
+        TipPoseInHand(THUMB_TIP_FRAME, _random_pose(rng), w6),
+        RelativeTipPositionInHand(rng.normal(scale=0.02, size=3), w3, points=(POINT, None)),
+        RelativeTipPositionInHand(np.zeros(3), w3, points=(POINT, POINT)),
+        # a frame pair where the reference moves with joints the frame does not depend on
+        FramePoseInFrame(HAND_FRAME, INDEX_TIP_FRAME, _random_pose(rng), w6),
+    ]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_every_objective_jacobian_matches_finite_differences(kin, seed):
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(np.maximum(kin.lower_rad, -2.5), np.minimum(kin.upper_rad, 2.5))
+    qm = kin.to_model_q(q)
+    h = 1e-6
+    for obj in _objectives(rng):
+        state = kin.state(qm, True)
+        e0, J = obj.evaluate(state, True)
+        J = J.copy()
+        assert J.shape == (obj.dim, kin.nq)
+        fd = np.empty_like(J)
+        for i in range(kin.nq):
+            dq = np.zeros(kin.nq)
+            dq[i] = h
+            ep = obj.evaluate(kin.state(qm + dq, False), False)[0].copy()
+            em = obj.evaluate(kin.state(qm - dq, False), False)[0].copy()
+            fd[:, i] = (ep - em) / (2 * h)
+        err = np.abs(J - fd).max()
+        assert err < 1e-6 * max(1.0, np.abs(fd).max()), f"{obj.name}: |J - FD| = {err:.2e}"
+        # the error itself at q is consistent with the state-free evaluation
+        np.testing.assert_allclose(e0, obj.evaluate(kin.state(qm, False), False)[0], atol=1e-12)
+
+
+def test_pose_error_definition_matches_paper(kin):
+    """e = [p_t - p ; rotvec(R_t R^T)]: a target rotated by 0.1 rad about z gives 0.1 on z."""
+    poses = kin.fk(INITIAL_Q_RAD)
+    T = poses[INDEX_TIP_FRAME].copy()
+    c, s = np.cos(0.1), np.sin(0.1)
+    Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    target = T.copy()
+    target[:3, :3] = Rz @ T[:3, :3]
+    target[:3, 3] += [0.01, -0.02, 0.03]
+    obj = TipPoseInWorld("index", target, np.ones(6))
+    e, _ = obj.evaluate(kin.state(kin.to_model_q(INITIAL_Q_RAD), False), False)
+    np.testing.assert_allclose(e, [0.01, -0.02, 0.03, 0, 0, 0.1], atol=1e-12)
+
+
+def test_hand_frame_objectives_ignore_the_arm(kin):
+    """Tip poses in H and the relative tip position depend on finger joints only."""
+    rng = np.random.default_rng(5)
+    q = INITIAL_Q_RAD.copy()
+    for obj in _objectives(rng)[3:7]:
+        _, J = obj.evaluate(kin.state(kin.to_model_q(q), True), True)
+        assert np.abs(J[:, :6]).max() < 1e-12, obj.name
+
+
+class JointPosture(Objective):
+    """A new objective written outside the package: q - q_ref on the arm joints."""
+
+    frames = ()
+    dim = 6
+    name = "arm_posture"
+
+    def __init__(self, q_ref, weight):
+        self.q_ref = np.asarray(q_ref, dtype=float)
+        self.weight = weight
+
+    def evaluate(self, state, jacobian):
+        e = self.q_ref - state.q[:6]
+        if not jacobian:
+            return e, None
+        J = np.zeros((6, state.q.shape[0]))
+        J[:, :6] = -np.eye(6)
+        return e, J
+
+
+def test_new_objective_needs_no_solver_change(kin):
+    q_ref = np.array([0.3, -0.2, 0.1, 0.4, -1.2, 0.5])
+    res = solve(kin, INITIAL_Q_RAD, [JointPosture(q_ref, np.ones(6))], method="fast")
+    np.testing.assert_allclose(res.q_rad[:6], q_ref, atol=1e-6)
+    assert res.weighted_error < 1e-6
+
+
+# --- bad input -------------------------------------------------------------------------
+def test_unknown_tip_lists_valid_choices():
+    with pytest.raises(IKError, match=r"tip: unknown fingertip 'pinky'.*finger0_tip_center"):
+        TipPoseInWorld("pinky", np.eye(4), np.ones(6))
+
+
+def test_frame_missing_from_model_is_named(kin):
+    obj = FramePoseInFrame("no_such_frame", HAND_FRAME, np.eye(4), np.ones(6))
+    with pytest.raises(IKError, match=r"frame 'no_such_frame' is not in the robot model.*palm_lower"):
+        Problem(kin, [obj])
+
+
+@pytest.mark.parametrize("weight", [np.ones(3), np.ones((6, 6)), [1, 1, 1, 1, 1, np.nan],
+                                    [1, 1, 1, 1, 1, -1], "heavy"])
+def test_bad_weight_named(weight):
+    with pytest.raises(IKError, match=r"tip_in_world\[finger0_tip_center\]\.weight"):
+        TipPoseInWorld("index", np.eye(4), weight)
+
+
+def test_bad_relative_weight_shape():
+    with pytest.raises(IKError, match=r"relative_tip_position_in_hand\.weight: expected 3"):
+        RelativeTipPositionInHand(np.zeros(3), np.ones(6))
+
+
+def test_nan_target_named():
+    T = np.eye(4)
+    T[0, 3] = np.nan
+    with pytest.raises(IKError, match=r"tip_in_hand\[thumb_tip_center\]\.target: contains NaN"):
+        TipPoseInHand("thumb", T, np.ones(6))
+    with pytest.raises(IKError, match=r"relative_tip_position_in_hand\.target: contains NaN"):
+        RelativeTipPositionInHand([0, np.nan, 0], np.ones(3))
+
+
+def test_non_rotation_target_rejected():
+    T = np.eye(4)
+    T[:3, :3] *= 2.0
+    with pytest.raises(IKError, match=r"hand_in_world\.target: the 3x3 block is not a rotation"):
+        HandPoseInWorld(T, np.ones(6))
+    with pytest.raises(IKError, match=r"expected a 4x4 homogeneous matrix, got shape \(3, 3\)"):
+        HandPoseInWorld(np.eye(3), np.ones(6))
+
+
+def test_target_setter_validates():
+    obj = TipPoseInWorld("index", np.eye(4), np.ones(6))
+    with pytest.raises(IKError, match="target"):
+        obj.target = np.full((4, 4), np.inf)
+
+
+def test_bad_point_and_same_tips():
+    with pytest.raises(IKError, match=r"\.point: expected shape \(3,\)"):
+        TipPoseInWorld("index", np.eye(4), np.ones(6), point_in_tip=[0, 0])
+    with pytest.raises(IKError, match="the two tips must differ"):
+        RelativeTipPositionInHand(np.zeros(3), np.ones(3), tips=("index", INDEX_TIP_FRAME))
