@@ -420,7 +420,7 @@ class _Loader:
         if "version" in doc.value:
             ver = doc.value["version"]
             if ver.value != 1:
-                raise _err(ver.mark, f"unsupported version {ver.value!r}; valid: 1")
+                raise _err(ver.mark, f"unsupported version {ver.plain()!r}; valid: 1")
         for section in ("name", "description"):
             if section in doc.value and not isinstance(doc.value[section].value, str):
                 raise _err(doc.value[section].mark, f"'{section}' must be a string")
@@ -626,7 +626,7 @@ class _Loader:
             key = self.key_of(node.value["key"], ctx, "guard condition key")
             op = "truthy"
             if "op" in node.value:
-                op = node.value["op"].value
+                op = node.value["op"].plain()
                 if op not in GUARD_OPS:
                     raise _err(node.value["op"].mark, f"unknown comparison {op!r}; "
                                                       f"{choices(GUARD_OPS)}")
@@ -849,7 +849,7 @@ class _Loader:
                 if not isinstance(metric, str) or not re.match(r"^[A-Za-z_][\w.\-]*$", metric):
                     raise _err(item.value["metric"].mark, "metric must be a dotted name, e.g. "
                                                           "seated.fixture_2")
-                op = item.value["op"].value if "op" in item.value else "=="
+                op = item.value["op"].plain() if "op" in item.value else "=="
                 if op not in COMPARISONS:
                     raise _err(item.value["op"].mark, f"unknown comparison {op!r}; "
                                                       f"{choices(COMPARISONS)}")

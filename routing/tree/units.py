@@ -30,7 +30,8 @@ DIMENSIONS: dict[str, dict[str, float]] = {
 
 _UNIT_TO_DIM: dict[str, str] = {u: d for d, units in DIMENSIONS.items() for u in units}
 
-_VALUE_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([^\d\s].*?)?\s*$")
+_VALUE_UNIT = re.compile(
+    r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z%][A-Za-z0-9/*%. ]*?)?\s*$")
 
 
 def known_unit(unit: str) -> bool:
@@ -63,6 +64,7 @@ def parse_quantity(text: str, unit: str) -> float | None:
     dim = _UNIT_TO_DIM[unit]
     if given not in DIMENSIONS[dim]:
         raise ValueError(
-            f"unit {given!r} is not a {dim} unit; accepted: {', '.join(DIMENSIONS[dim])}"
+            f"unit {given!r} is not a unit of {dim.replace('_', ' ')}; accepted: "
+            f"{', '.join(DIMENSIONS[dim])}"
         )
     return number * DIMENSIONS[dim][given] / DIMENSIONS[dim][unit]

@@ -218,7 +218,7 @@ ERROR_CASES = [
     ("wrong_type", "tree:\n  skill: Counter\n  params:\n    n: three\n", 4, 8,
      r"Counter.n \(int\): expected an integer, got 'three'"),
     ("wrong_unit", "tree:\n  skill: MoveHand\n  params: {duration_s: 2 m}\n", 3, 24,
-     r"MoveHand.duration_s \(float \[s\]\): unit 'm' is not a time unit; accepted: s, ms, min"),
+     r"MoveHand.duration_s \(float \[s\]\): unit 'm' is not a unit of time; accepted: s, ms, min"),
     ("out_of_range", "tree:\n  skill: MoveHand\n  params: {q_rad: 4.0}\n", 3, 19,
      r"4 rad is above the maximum 3.2 rad"),
     ("unresolved_key", "tree:\n  skill: CheckValue\n  params: {expected: 1}\n"

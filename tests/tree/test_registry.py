@@ -33,7 +33,7 @@ def test_float_with_units_converts_to_the_declared_unit():
 
 def test_wrong_unit_lists_the_accepted_units():
     p = Param("distance_m", "float", unit="m")
-    with pytest.raises(ConfigError, match=r"^w: unit 's' is not a length unit; accepted: m, cm, mm"):
+    with pytest.raises(ConfigError, match=r"^w: unit 's' is not a unit of length; accepted: m, cm, mm"):
         p.coerce("3 s", "w")
     with pytest.raises(ConfigError, match=r"expected a number in m"):
         p.coerce("far", "w")
