@@ -71,18 +71,18 @@ class BackgroundParams:
     level: float = 0.37
     noise_std: float = 0.17
     drift_std: float = 0.24
-    temporal_std: float = 0.04
-    level_wander_std: float = 0.06
+    temporal_std: float = 0.05
+    level_wander_std: float = 0.10
     noise_corr_px: float = 5.0
-    drift_coef: tuple[float, float, float, float, float] = (-0.469, -0.142, -0.264, -0.144, 0.001)
+    drift_coef: tuple[float, float, float, float, float] = (-0.467, -0.142, -0.264, -0.144, 0.001)
 
 
 #: Background of the real seq0 recording, sensors 0 and 1 (medians over the 173 frames,
 #: measured with :func:`background_stats`; docs/gelsight.md).
 REAL_SEQ0_BACKGROUND: tuple[BackgroundParams, BackgroundParams] = (
-    BackgroundParams(level=0.372, noise_std=0.168, drift_std=0.238,
-                     drift_coef=(-0.469, -0.142, -0.264, -0.144, 0.001)),
-    BackgroundParams(level=0.556, noise_std=0.135, drift_std=0.165,
+    BackgroundParams(level=0.372, noise_std=0.169, drift_std=0.238,
+                     drift_coef=(-0.467, -0.142, -0.264, -0.144, 0.001)),
+    BackgroundParams(level=0.556, noise_std=0.136, drift_std=0.165,
                      drift_coef=(-0.048, -0.705, -0.360, 0.597, -0.078)),
 )
 
@@ -401,15 +401,28 @@ def _quadratic_basis() -> np.ndarray:
     return np.stack([a, b, a * a, b * b, a * b])
 
 
+def _smooth_masked(d: np.ndarray, w: np.ndarray, sigma_px: float) -> np.ndarray:
+    """Normalised Gaussian smoothing of ``d`` over the pixels where ``w`` = 1, computed on a 4x
+    coarser grid (sigma >> 4 px, so the pyramid shortcut changes nothing visible)."""
+    h, wd = d.shape
+    small = (wd // 4, h // 4)
+    num = cv2.resize((d * w).astype(np.float32), small, interpolation=cv2.INTER_AREA)
+    den = cv2.resize(w.astype(np.float32), small, interpolation=cv2.INTER_AREA)
+    num = cv2.GaussianBlur(num, (0, 0), sigma_px / 4)
+    den = cv2.GaussianBlur(den, (0, 0), sigma_px / 4)
+    sm = num / np.maximum(den, 1e-6)
+    return cv2.resize(sm, (wd, h), interpolation=cv2.INTER_LINEAR)
+
+
 def background_stats(depth: np.ndarray) -> dict[str, float]:
     """Background statistics of one depth image (depth units), same method for real and sim.
 
     Contact = pixels deeper than median + 1 unit, dilated by 20 px; on the remaining
     background: ``level`` (median), ``noise_std`` (std of depth minus its normalised Gaussian
     smoothing, sigma 25 px), ``drift_std`` / ``drift_ptp`` (std and peak-to-peak of a least-
-    squares quadratic surface), ``background_fraction``.
+    squares quadratic surface in a = row/240, b = col/320), ``background_fraction``.
     """
-    d = np.asarray(depth, dtype=np.float64)
+    d = np.asarray(depth, dtype=np.float32)
     if d.shape != TACTILE_SHAPE:
         raise TactileError(f"depth image shape {d.shape}: expected {TACTILE_SHAPE}")
     med = float(np.median(d))
@@ -417,18 +430,16 @@ def background_stats(depth: np.ndarray) -> dict[str, float]:
     bg = mask == 0
     if bg.sum() < 1000:
         raise TactileError("background_stats: fewer than 1000 background pixels")
-    w = bg.astype(np.float64)
-    num = cv2.GaussianBlur(d * w, (0, 0), 25)
-    den = cv2.GaussianBlur(w, (0, 0), 25)
-    smooth = num / np.maximum(den, 1e-6)
+    smooth = _smooth_masked(d, bg.astype(np.float32), 25.0)
     rr, cc = np.nonzero(bg)
     a, b = rr / TACTILE_SHAPE[0], cc / TACTILE_SHAPE[1]
     basis = np.stack([np.ones_like(a), a, b, a * a, b * b, a * b], axis=1)
-    coef, *_ = np.linalg.lstsq(basis, d[bg], rcond=None)
+    vals = d[bg].astype(np.float64)
+    coef = np.linalg.solve(basis.T @ basis, basis.T @ vals)
     fit = basis @ coef
-    return {"level": float(np.median(d[bg])), "noise_std": float((d - smooth)[bg].std()),
+    return {"level": float(np.median(vals)), "noise_std": float((d - smooth)[bg].std()),
             "drift_std": float(fit.std()), "drift_ptp": float(np.ptp(fit)),
-            "background_fraction": float(bg.mean())}
+            "background_fraction": float(bg.mean()), "drift_coef": [float(c) for c in coef[1:]]}
 
 
 class GelBackground:
@@ -469,10 +480,10 @@ class GelBackground:
         self._wander = 0.0
         self._last_t: float | None = None
         # calibrate the drift and spatial-noise amplitudes so that background_stats of a frame
-        # (static part + one temporal draw) gives drift_std and noise_std (fixed-point, 4 passes)
+        # (static part + one temporal draw) gives drift_std and noise_std (fixed-point, 3 passes)
         k_drift, k_noise = 1.0, 1.0
         probe_t = self.upsample(params.temporal_std * self._temporal[0])
-        for _ in range(4):
+        for _ in range(3):
             probe = params.level + k_drift * drift + k_noise * spatial + probe_t
             st = background_stats(probe)
             k_drift *= params.drift_std / max(st["drift_std"], 1e-9)
@@ -756,6 +767,76 @@ class GelSightSim:
         self._queue.append(_Pending(t_s, pair))
         while self._next_capture <= t_s + 1e-9:
             self._next_capture += self._period
+
+
+# ---------------------------------------------------------------------------- backend seam
+class MujocoGelSight:
+    """The sim backend's tactile source (``sim.tactile_placeholder.TactileSource``): a
+    :class:`GelSightSim` fed from a MuJoCo model/data.
+
+    Sensor frames are the sites ``finger0_tip_center`` and ``thumb_tip_center``; the cable
+    is the flex named ``cable_flex`` (default ``cable``) (vertices ``data.flexvert_xpos``, radius
+    ``model.flex_radius``); the gel thickness is read from the ``index_gel`` geom when the
+    model has it (box half-height x 2). :meth:`update` is cheap when no capture is due.
+    """
+
+    name = "gelsight"
+
+    def __init__(self, params: GelSightParams | None = None, seed: int = 0,
+                 cable_flex: str = "cable") -> None:
+        self._params_in = params
+        self.cable_flex = cable_flex
+        self.sim = GelSightSim(params, seed=int(seed))
+        self._sites: tuple[int, int] | None = None
+        self._flex: tuple[int, int, float] | None = None
+        self._model_id: int | None = None
+
+    def _bind(self, model) -> None:
+        from routing.backend import TIP_FRAMES
+
+        try:
+            sites = tuple(int(model.site(n).id) for n in TIP_FRAMES)
+        except KeyError:
+            raise TactileError(f"GelSight sim: the model has no sensor sites {TIP_FRAMES}") from None
+        import mujoco  # only the backend seam needs MuJoCo's name lookup
+
+        fid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, self.cable_flex)
+        if fid < 0:
+            names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_FLEX, i) for i in range(model.nflex)]
+            raise TactileError(f"GelSight sim: no flex named {self.cable_flex!r} in the model; "
+                               f"valid: {', '.join(map(str, names)) if names else '(none)'}")
+        self._flex = (int(model.flex_vertadr[fid]), int(model.flex_vertnum[fid]),
+                      float(model.flex_radius[fid]))
+        if self._params_in is None:
+            try:
+                gel = model.geom("index_gel")
+                self.sim.params = replace(self.sim.params, gel_thickness_m=float(2.0 * gel.size[2]))
+            except KeyError:
+                pass
+        self._sites = sites  # type: ignore[assignment]
+        self._model_id = id(model)
+
+    def _geometry(self, model, data) -> tuple[list[np.ndarray], list[Cable]]:
+        poses = []
+        for sid in self._sites:  # type: ignore[union-attr]
+            pose = np.eye(4)
+            pose[:3, :3] = data.site_xmat[sid].reshape(3, 3)
+            pose[:3, 3] = data.site_xpos[sid]
+            poses.append(pose)
+        adr, num, radius = self._flex  # type: ignore[misc]
+        return poses, [(data.flexvert_xpos[adr:adr + num].copy(), radius)]
+
+    def update(self, model, data, t_s: float) -> None:
+        """Called after every control cycle at simulated time ``t_s`` (s)."""
+        if self._model_id != id(model):
+            self._bind(model)
+        self.sim.step(t_s, lambda: self._geometry(model, data))
+
+    def frames(self, model, data, t_s: float) -> tuple[TactileFrame, TactileFrame]:
+        """Newest frames available at ``t_s`` (captured >= latency earlier)."""
+        if self.sim._current is None:
+            self.update(model, data, t_s)
+        return self.sim.frames()
 
 
 # ---------------------------------------------------------------------------- bench
