@@ -352,12 +352,13 @@ class SimGroundTruth:
 
 def create(scene: SceneConfig | None = None, seed: int = 0, control_rate_hz: float = 90.0,
            realtime: bool = False, *, timestep_s: float = DEFAULT_TIMESTEP_S,
-           tactile: str | TactileSource = "placeholder", settle_s: float = DEFAULT_SETTLE_S,
+           tactile: str | TactileSource = "gelsight", settle_s: float = DEFAULT_SETTLE_S,
            **kw: Any) -> BackendBundle:
     """Build the simulated world and return BackendBundle(SimBackend, SimGroundTruth).
 
     ``seed`` seeds the random cable shape when the scene's cable has ``shape: random`` and
-    no explicit seed was given (seed 0). ``tactile`` is "placeholder" or a TactileSource.
+    no explicit seed was given (seed 0). ``tactile`` is "gelsight" (the simulated GelSight
+    Minis of sim.gelsight, seeded with ``seed``), "placeholder" (flat frames) or a TactileSource.
     """
     if kw:
         raise BackendError(f"sim backend: unknown option(s) {', '.join(sorted(kw))}; valid: "
@@ -370,14 +371,19 @@ def create(scene: SceneConfig | None = None, seed: int = 0, control_rate_hz: flo
 
         scene = replace(scene, cable=replace(scene.cable, seed=int(seed)))
     if isinstance(tactile, str):
-        if tactile != "placeholder":
+        if tactile not in ("gelsight", "placeholder"):
             raise BackendError(f"sim backend: unknown tactile source {tactile!r}; valid: "
-                               f"placeholder (or pass a TactileSource object)")
-        source: TactileSource = PlaceholderTactile()
+                               f"gelsight, placeholder (or pass a TactileSource object)")
+        if tactile == "gelsight":
+            from sim.gelsight import MujocoGelSight
+
+            source: TactileSource = MujocoGelSight(seed=seed)
+        else:
+            source = PlaceholderTactile()
     elif isinstance(tactile, TactileSource):
         source = tactile
     else:
-        raise BackendError(f"sim backend: tactile must be 'placeholder' or a TactileSource, got "
+        raise BackendError(f"sim backend: tactile must be 'gelsight', 'placeholder' or a TactileSource, got "
                            f"{type(tactile).__name__}")
     world = build_world(scene, robot=True, timestep_s=timestep_s)
     backend = SimBackend(world, control_rate_hz=control_rate_hz, realtime=realtime,
