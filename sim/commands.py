@@ -166,6 +166,33 @@ def bench_sim_main(args: argparse.Namespace) -> int:
     return 0
 
 
-# ----------------------------------------------------------------------- reserved
-# record_configure / record_main           (routing tactile record)      -> GelSight sim author
-# bench_tactile_configure / bench_tactile_main (routing bench tactile-sim) -> GelSight sim author
+# ----------------------------------------------------------------------- GelSight simulation
+# routing tactile record and routing bench tactile-sim: implemented in sim/gelsight_record.py
+# and sim/gelsight.py (GelSight sim author); thin wrappers here.
+
+def record_configure(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``routing tactile record``."""
+    from sim.gelsight_record import record_configure as configure
+
+    configure(parser)
+
+
+def record_main(args: argparse.Namespace) -> int:
+    """Record a simulated GelSight sequence in the real recordings' format."""
+    from sim.gelsight_record import record_main as run
+
+    return run(args)
+
+
+def bench_tactile_configure(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``routing bench tactile-sim``."""
+    from sim.gelsight import bench_tactile_configure as configure
+
+    configure(parser)
+
+
+def bench_tactile_main(args: argparse.Namespace) -> int:
+    """Time the GelSight simulation (ms per pair of frames)."""
+    from sim.gelsight import bench_tactile_main as run
+
+    return run(args)
