@@ -213,6 +213,10 @@ def _compare(a: Any, op: str, b: Any) -> bool:
         return a > b
     if op == ">=":
         return a >= b
+    if op == "contains":
+        return b in a
+    if op == "excludes":
+        return b not in a
     if op == "truthy":
         return bool(a)
     if op == "falsy":
@@ -635,14 +639,15 @@ class _Loader:
             value = self.resolve(node.value["value"], ctx) if "value" in node.value else None
         elif isinstance(node, YScalar) and isinstance(node.value, str):
             text = node.value.strip()
-            mm = re.match(r"^(not\s+)?(\{[^}]*\})\s*(?:(==|!=|<=|>=|<|>)\s*([^\s=<>!].*))?$", text)
+            mm = re.match(r"^(not\s+)?(\{[^}]*\})\s*(?:(==|!=|<=|>=|<|>|contains\s|excludes\s)"
+                          r"\s*([^\s=<>!].*))?$", text)
             if not mm or (mm.group(1) and mm.group(3)):
                 raise _err(node.mark, f"bad guard condition {text!r}; write '{{key}}', "
                                       "'not {key}' or '{key} OP value' with OP one of "
                                       + ", ".join(COMPARISONS))
             key = self.key_of(YScalar(mm.group(2), node.mark), ctx, "guard condition key")
             if mm.group(3):
-                op, value = mm.group(3), _scalar_from_text(mm.group(4))
+                op, value = mm.group(3).strip(), _scalar_from_text(mm.group(4))
                 if isinstance(value, str) and value.startswith("$"):
                     value = self.lookup_ref(value, node.mark, ctx)
             else:
@@ -832,7 +837,8 @@ class _Loader:
         out = []
         for item in node.value:
             if isinstance(item, YScalar) and isinstance(item.value, str):
-                mm = re.match(r"^\s*([A-Za-z_][\w.\-]*)\s*(==|!=|<=|>=|<|>)\s*([^\s=<>!].*?)\s*$",
+                mm = re.match(r"^\s*([A-Za-z_][\w.\-]*)\s*(==|!=|<=|>=|<|>|\scontains\s|\sexcludes\s)\s*"
+                              r"([^\s=<>!].*?)\s*$",
                               item.value)
                 if not mm:
                     raise _err(item.mark, f"bad criterion {item.value!r}; write 'METRIC OP VALUE' "
@@ -840,7 +846,7 @@ class _Loader:
                 value = _scalar_from_text(mm.group(3))
                 if isinstance(value, str) and value.startswith("$"):
                     value = self.lookup_ref(value, item.mark, ctx)
-                out.append(Criterion(mm.group(1), mm.group(2), value, item.mark))
+                out.append(Criterion(mm.group(1), mm.group(2).strip(), value, item.mark))
             elif isinstance(item, YMap):
                 _check_keys(item, ("metric", "op", "value"), "a success criterion")
                 if "metric" not in item.value or "value" not in item.value:

@@ -33,7 +33,7 @@ RUN_KEYS: dict[str, str] = {
 
 SAFE_POLICIES = ("hold", "open")
 ON_EXCEPTION = ("stop", "continue")
-COMPARISONS = ("==", "!=", "<", "<=", ">", ">=")
+COMPARISONS = ("==", "!=", "<", "<=", ">", ">=", "contains", "excludes")
 GUARD_OPS = COMPARISONS + ("truthy", "falsy")
 
 

@@ -190,6 +190,7 @@ class FakeGroundTruth:
         return {
             "hand_q0_rad": float(self.backend.q_hand[0]),
             "seated": {"fixture_2": self.seated_in_fixture("fixture_2")},
+            "seated_list": ["fixture_2"],
             "steps": self.backend.steps,
         }
 

@@ -115,6 +115,7 @@ def test_guard_runs_the_child_only_while_the_condition_holds(write):
     ("'{k}'", True, True), ("'{k}'", False, False), ("'not {k}'", False, True),
     ("'{k} == fixture_2'", "fixture_2", True), ("'{k} != 3'", 3, False),
     ("{key: '{k}', op: '>=', value: 2}", 2, True), ("{key: '{k}', op: '<', value: 2}", 2, False),
+    ("'{k} contains clip_b'", ["clip_a", "clip_b"], True), ("'{k} excludes clip_b'", ["clip_b"], False),
 ])
 def test_guard_conditions(write, cond, value, holds):
     p = write("t.yaml", f"blackboard: {{k: 0}}\ntree:\n  guard: {{skill: AlwaysRunning}}\n"

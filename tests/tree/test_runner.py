@@ -107,6 +107,7 @@ def test_time_limit(write, tmp_path, fake_backend, capsys):
 
 def test_success_needs_the_criteria_too(write, tmp_path, fake_backend, capsys):
     p = write("crit.yaml", "success:\n  - hand_q0_rad >= 0.4\n  - nothere == 1\n"
+                           "  - seated_list contains fixture_2\n  - seated_list excludes clip_a\n"
                            "tree: {skill: Counter}\n")
     out = tmp_path / "run"
     code, stdout, _ = _run([str(p), "--backend", "fake", "--out", str(out)], capsys)
@@ -116,6 +117,7 @@ def test_success_needs_the_criteria_too(write, tmp_path, fake_backend, capsys):
     assert result["criteria"][1]["note"].startswith("metric not reported by the backend; "
                                                     "available: hand_q0_rad, seated.fixture_2")
     assert "[FAIL] hand_q0_rad >= 0.4" in stdout
+    assert [c["passed"] for c in result["criteria"]] == [False, False, True, True]
 
 
 def test_hardware_ignores_the_scene_with_a_warning(data_dir, tmp_path, fake_backend, capsys):
