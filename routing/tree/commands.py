@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -278,6 +279,9 @@ def run_main(args: argparse.Namespace) -> int:
         raise ConfigError(f"--max-time must be > 0 s, got {args.max_time}")
     if args.video is not None and args.video.suffix.lower() != ".mp4":
         raise ConfigError(f"--video: expected a .mp4 path, got {str(args.video)!r}")
+    if (args.video is not None and "MUJOCO_GL" not in os.environ and "mujoco" not in sys.modules
+            and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY")):
+        os.environ["MUJOCO_GL"] = "egl"  # offscreen rendering on CPU (Mesa EGL), no display
     tf = load_tree(args.file)
     out = args.out
     if out is None:

@@ -1,0 +1,62 @@
+"""`routing run` on the MuJoCo sim backend (sim/backend.py): scene, metrics, criteria, video."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from routing.cli import main
+
+pytest.importorskip("mujoco")
+
+
+def test_run_on_the_sim_backend(data_dir, tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["run", str(data_dir / "sim_smoke.yaml"), "--backend", "sim", "--out", str(out),
+                 "--seed", "3"])
+    stdout, stderr = capsys.readouterr()
+    assert "Traceback" not in stdout + stderr
+    result = json.loads((out / "result.json").read_text())
+    assert code == 0, result["reason"]
+    assert result["status"] == "SUCCESS" and result["success"] is True
+    assert result["metrics"]["cable_preset"] == "rope"          # the scene reached the sim
+    assert result["metrics"]["cable_length_m"] == pytest.approx(0.6)
+    assert [c["passed"] for c in result["criteria"]] == [True, True, True]
+    period = result["control_period_s"]
+    assert period == pytest.approx(1 / 90)
+    assert result["sim_time_s"] == pytest.approx(result["ticks"] * period, abs=1e-6)
+    # MoveHand ran 0.5 s of simulated time, Counter 10 ticks
+    assert result["node_durations"]["/main/MoveHand"]["sim_s"] == pytest.approx(0.5, abs=period)
+    assert result["node_durations"]["/main/Counter"]["ticks"] == 10
+
+
+@pytest.mark.render
+def test_video_on_the_sim_backend(data_dir, tmp_path, repo_root):
+    """In a fresh process (MUJOCO_GL is chosen before MuJoCo is imported): EGL offscreen."""
+    cv2 = pytest.importorskip("cv2")
+    video = tmp_path / "run.mp4"
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
+    env["ROUTING_TEST_SKILLS"] = "1"
+    proc = subprocess.run(
+        [sys.executable, "-m", "routing.cli", "run", str(data_dir / "sim_smoke.yaml"), "--backend",
+         "sim", "--out", str(tmp_path / "run"), "--video", str(video), "--max-time", "0.5"],
+        cwd=repo_root, env=env, capture_output=True, text=True, timeout=300)
+    if proc.returncode == 2 and "OpenGL" in proc.stderr:
+        pytest.skip(f"no OpenGL context: {proc.stderr.strip()}")
+    assert "Traceback" not in proc.stdout + proc.stderr
+    result = json.loads((tmp_path / "run" / "result.json").read_text())
+    cap = cv2.VideoCapture(str(video))
+    frames = 0
+    while True:
+        ok, frame = cap.read()
+        if not ok:
+            break
+        frames += 1
+        assert frame.shape == (480, 640, 3)
+        last = frame
+    assert frames == result["video"]["frames"] == 1 + result["ticks"] // 3
+    assert last.std() > 1.0  # a rendered scene, not a blank image
