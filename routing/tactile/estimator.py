@@ -251,8 +251,18 @@ class TactileEstimator:
             if cover > MAX_CONTACT_FRACTION:
                 return (f"sensor {k}: contact covers {cover:.0%} of the gel (> {MAX_CONTACT_FRACTION:.0%}): "
                         "saturated image or a flat object, not a cable")
-            if seg.gmm is not None and seg.gmm.n_iter == 0:
+            g = seg.gmm
+            if g is not None and g.n_iter == 0:
                 notes.append(f"sensor {k}: constant image (blank or saturated)")
+            elif g is not None:
+                b = g.background
+                # the dominant component lies clearly deeper than the other one: most of
+                # the gel is pressed in, the premise of the segmentation does not hold
+                margin = max(prm.sigma_factor * g.sigmas[1 - b], prm.min_margin_depth)
+                if g.means[b] - g.means[1 - b] > margin:
+                    return (f"sensor {k}: most of the gel is indented (dominant depth "
+                            f"{g.means[b]:.2f} vs {g.means[1 - b]:.2f} units): saturated image or a "
+                            "flat object, not a cable")
         n_min = prm.min_contact_points
         n_all = pts0.shape[0] + pts1.shape[0]
         if n_all <= n_min:

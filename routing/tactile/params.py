@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+import numpy as np
+
 from routing.errors import ConfigError
 
 
@@ -122,8 +124,14 @@ class TactileParams:
 
     @property
     def closing_size_px(self) -> int:
-        """``closing_size_mm`` in pixels (0 = no closing)."""
-        return int(round(self.closing_size_mm / self.pixel_pitch_mm))
+        """``closing_size_mm`` in pixels, rounded to the nearest odd number (0 = no closing).
+
+        An odd side keeps the structuring element centred: with an even one, OpenCV's
+        dilation and erosion use the same off-centre anchor and the closing shifts the
+        mask by one pixel.
+        """
+        k = self.closing_size_mm / self.pixel_pitch_mm
+        return 0 if k < 1 else int(2 * np.floor(k / 2) + 1)
 
     @property
     def bottom_band_px(self) -> int:
