@@ -112,35 +112,107 @@ def bench_sim_configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timestep-s", type=float, default=None,
                         help="max physics step, s (default: the backend's)")
     parser.add_argument("--control-rate-hz", type=float, default=90.0)
+    parser.add_argument("--drag-speed-m-s", type=float, default=None,
+                        help="also drag the cable through a 30 deg V of two mocap gel pads at "
+                             "this speed (m/s): cost with gel contacts")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     _scene_args(parser)
 
 
+def _drag_bundle(scene: SceneConfig, control_rate_hz: float, timestep_s: float | None):
+    """Backend + ground truth of ``scene`` with two mocap gel pads in a 30 deg V around the
+    cable 20 cm from the clamp (the cable raised into the V)."""
+    import numpy as np
+
+    from routing.backend import BackendBundle
+    from sim.backend import SimBackend, SimGroundTruth
+    from sim.cable import cable_points_w, v_pads_frames, v_pads_xml
+    from sim.world import DEFAULT_TIMESTEP_S, build_world, raise_free_vertices
+
+    pts = cable_points_w(scene)
+    i = min(len(pts) - 2, int(round(0.2 / scene.cable.segment_length_m)))
+    tangent = pts[i + 1] - pts[i - 1]
+    yaw = float(np.arctan2(tangent[1], tangent[0]))
+    lift = 0.03
+    poses = v_pads_frames(pts[i] + [0, 0, lift], np.radians(30.0),
+                          scene.cable.material.radius_m, axis_yaw_rad=yaw)
+    world = build_world(scene, robot=True, extra_worldbody=v_pads_xml(poses),
+                        timestep_s=timestep_s or DEFAULT_TIMESTEP_S)
+    be = SimBackend(world, control_rate_hz=control_rate_hz,
+                    timestep_s=timestep_s or DEFAULT_TIMESTEP_S, settle_s=0.0)
+    raise_free_vertices(world, be.data, lift)
+    for _ in range(int(0.3 / be.control_period_s)):
+        be.step()
+    bundle = BackendBundle(backend=be, ground_truth=SimGroundTruth(be),
+                           info={"n_cable_vertices": scene.cable.n_vertices,
+                                 "tactile": "placeholder"})
+    return bundle, np.array([np.cos(yaw), np.sin(yaw), 0.0])
+
+
+def _between_mocap_pads(be, truth) -> bool:
+    import numpy as np
+
+    from sim.cable import between_pads
+
+    poses = []
+    for i in range(2):
+        body = be.model.body(f"pad{i}").id
+        pose = np.eye(4)
+        pose[:3, :3] = be.data.xmat[body].reshape(3, 3)
+        pose[:3, 3] = be.data.xpos[body]
+        poses.append(pose)
+    return between_pads(truth.cable_vertices_w(), tuple(poses),
+                        be.world.scene.cable.material.radius_m)[0]
+
+
 def bench_sim(scene: SceneConfig | None = None, seconds: float = 10.0,
-              timestep_s: float | None = None, control_rate_hz: float = 90.0) -> dict:
-    """Run ``seconds`` of the scene with the robot commanded to hold home; return timings."""
+              timestep_s: float | None = None, control_rate_hz: float = 90.0,
+              drag_speed_m_s: float | None = None) -> dict:
+    """Run ``seconds`` of the scene with the robot commanded to hold home; return timings.
+
+    With ``drag_speed_m_s``, two mocap gel pads also drag the cable through their V along
+    its initial direction (gel-cable contacts in every step)."""
     from sim.backend import create
 
     if not (0.1 <= seconds <= 600):
         raise ConfigError(f"--seconds {seconds:g} is out of range; valid: 0.1 .. 600")
+    if drag_speed_m_s is not None and not (0.001 <= drag_speed_m_s <= 0.2):
+        raise ConfigError(f"--drag-speed-m-s {drag_speed_m_s:g} is out of range; valid: "
+                          f"0.001 .. 0.2")
+    scene = scene or default_scene()
     opts = {} if timestep_s is None else {"timestep_s": timestep_s}
     t0 = time.perf_counter()
-    bundle = create(scene, control_rate_hz=control_rate_hz, **opts)
+    if drag_speed_m_s is None:
+        bundle, direction = create(scene, control_rate_hz=control_rate_hz, **opts), None
+    else:
+        bundle, direction = _drag_bundle(scene, control_rate_hz, timestep_s)
     build_s = time.perf_counter() - t0
     be = bundle.backend
     q = be.robot_q()
     n = int(round(seconds / be.control_period_s))
     ncon = 0
+    pad0 = be.data.mocap_pos.copy()
+    inside = 0
+    t_start = be.time_s()
     wall0, cpu0 = time.perf_counter(), time.process_time()
     for _ in range(n):
         be.command_arm(q[:6])
         be.command_hand(q[6:])
+        if direction is not None:
+            travel = min(drag_speed_m_s * (be.time_s() - t_start), 0.5)
+            be.data.mocap_pos[:] = pad0 + travel * direction
         be.step()
         be.tactile()
         ncon = max(ncon, be.data.ncon)
+        if direction is not None:
+            inside += _between_mocap_pads(be, bundle.ground_truth)
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-    sim_s = be.time_s()
-    return {
+    sim_s = be.time_s() - t_start
+    extra = {}
+    if direction is not None:
+        extra = {"drag_speed_m_s": drag_speed_m_s,
+                 "fraction_between_pads": inside / n}
+    return {**extra,
         "sim_s": sim_s, "wall_s": wall, "cpu_s": cpu,
         "real_time_factor": sim_s / wall, "real_time_factor_cpu": sim_s / cpu,
         "timestep_s": be.model.opt.timestep, "n_substeps": be.n_substeps,
@@ -153,7 +225,8 @@ def bench_sim(scene: SceneConfig | None = None, seconds: float = 10.0,
 def bench_sim_main(args: argparse.Namespace) -> int:
     """Print the real-time factor of the default scene (robot holding home)."""
     scene = _scene_from_args(args)
-    res = bench_sim(scene, args.seconds, args.timestep_s, args.control_rate_hz)
+    res = bench_sim(scene, args.seconds, args.timestep_s, args.control_rate_hz,
+                    args.drag_speed_m_s)
     if args.json:
         print(json.dumps(res))
     else:
@@ -163,6 +236,9 @@ def bench_sim_main(args: argparse.Namespace) -> int:
               f"x {res['n_substeps']} per {1e3 / res['control_rate_hz']:.2f} ms cycle, nv "
               f"{res['nv']}, up to {res['max_contacts']} contacts, tactile {res['tactile']}, "
               f"build {res['build_s']:.2f} s")
+        if "drag_speed_m_s" in res:
+            print(f"drag {res['drag_speed_m_s']:g} m/s: cable between the pads "
+                  f"{100 * res['fraction_between_pads']:.1f} % of the cycles")
     return 0
 
 

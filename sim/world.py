@@ -181,3 +181,17 @@ def cable_vertices(world: World, data: mujoco.MjData) -> np.ndarray:
     adr = m.flex_vertadr[world.flex_id]
     num = m.flex_vertnum[world.flex_id]
     return data.flexvert_xpos[adr:adr + num].copy()
+
+
+def raise_free_vertices(world: World, data: mujoco.MjData, dz_m: float) -> None:
+    """Shift every free cable vertex up by ``dz_m`` (m) through its z slide joint (the two
+    clamped vertices stay), then recompute positions. For test rigs that start the cable
+    in the air (it falls back to the table)."""
+    m = world.model
+    adr, num = m.flex_vertadr[world.flex_id], m.flex_vertnum[world.flex_id]
+    bodies = set(int(b) for b in m.flex_vertbodyid[adr:adr + num])
+    for j in range(m.njnt):
+        if (m.jnt_bodyid[j] in bodies and m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE
+                and abs(m.jnt_axis[j][2]) == 1.0):
+            data.qpos[m.jnt_qposadr[j]] += dz_m * m.jnt_axis[j][2]
+    mujoco.mj_forward(m, data)

@@ -27,7 +27,7 @@ from sim.cable import arc_lengths, v_pads_frames
 
 @pytest.fixture(scope="module")
 def bundle() -> BackendBundle:
-    return create()
+    return create(tactile="placeholder")
 
 
 def test_create_returns_backend_and_separate_ground_truth(bundle):
@@ -42,10 +42,14 @@ def test_create_returns_backend_and_separate_ground_truth(bundle):
     assert bundle.info["tactile"] == "placeholder"
     via_registry = create_backend("sim", scene=parse_scene({"cable": {"length_m": 0.5}}))
     assert via_registry.ground_truth.cable_vertices_w().shape == (26, 3)
+    # the default tactile source is the GelSight simulation; its frames have the real format
+    assert via_registry.info["tactile"] != "placeholder"
+    f0, f1 = via_registry.backend.tactile()
+    assert f0.depth.shape == TACTILE_SHAPE and f1.depth.shape == TACTILE_SHAPE
 
 
 def test_control_cycle_timing():
-    be = create(control_rate_hz=90.0).backend
+    be = create(control_rate_hz=90.0, tactile="placeholder").backend
     assert be.control_period_s == pytest.approx(1 / 90)
     assert be.n_substeps * be.model.opt.timestep == pytest.approx(1 / 90)
     assert be.model.opt.timestep <= 0.002
@@ -53,7 +57,7 @@ def test_control_cycle_timing():
     for _ in range(9):
         be.step()
     assert be.time_s() - t0 == pytest.approx(0.1, abs=1e-9)
-    be1 = create(control_rate_hz=90.0, timestep_s=0.001).backend
+    be1 = create(control_rate_hz=90.0, timestep_s=0.001, tactile="placeholder").backend
     assert be1.n_substeps == 12 and be1.model.opt.timestep == pytest.approx(1 / 1080)
 
 
@@ -78,7 +82,7 @@ def test_robot_holds_home_and_clamp_stays_for_one_second(bundle):
 
 
 def test_hand_command_beyond_limit_is_clipped_reported_and_warned_once(caplog):
-    be = create().backend
+    be = create(tactile="placeholder").backend
     lim = be.joint_limits()
     q = be.hand_state().positions_rad.copy()
     q[0] = lim.upper_rad[6] + 1.0  # joint "1" above its limit
@@ -104,7 +108,7 @@ def test_hand_command_beyond_limit_is_clipped_reported_and_warned_once(caplog):
 
 
 def test_hand_commands_faster_than_90hz_are_deferred_newest_wins():
-    be = create(control_rate_hz=270.0).backend
+    be = create(control_rate_hz=270.0, tactile="placeholder").backend
     hand_act = be._idx.actuator_id[6:]
     q = be.hand_state().positions_rad.copy()
     reports, applied = [], []
@@ -160,7 +164,7 @@ def test_placeholder_tactile_frames(bundle):
 
 
 def test_make_safe_holds_arm_and_opens_hand():
-    be = create().backend
+    be = create(tactile="placeholder").backend
     q_arm = be.arm_state().positions_rad
     be.make_safe("open")
     assert np.allclose(be.data.ctrl[be._idx.actuator_id[:6]], q_arm)
@@ -193,7 +197,7 @@ def _put_sensor_sites_around_the_cable(be: SimBackend, s_target: float) -> float
 
 
 def test_ground_truth_between_pads_and_arc_length():
-    bundle = create()
+    bundle = create(tactile="placeholder")
     be, gt = bundle.backend, bundle.ground_truth
     assert not gt.cable_between_pads() and gt.grasp_arc_length_m() is None
     s_i = _put_sensor_sites_around_the_cable(be, 0.4)
@@ -215,7 +219,7 @@ def test_seated_in_fixture_names(bundle):
                          "fixtures": [{"name": "on_path", "position_m": [0.40, -0.15],
                                        "yaw_rad": math.pi / 2},
                                       {"name": "away", "position_m": [0.7, 0.3]}]})
-    gt2 = create(scene).ground_truth
+    gt2 = create(scene, tactile="placeholder").ground_truth
     # the straight cable lies in the aligned clip on its path from the start
     assert gt2.seated_in_fixture("on_path") and not gt2.seated_in_fixture("away")
     assert gt2.metrics()["seated_fixtures"] == ["on_path"]
@@ -237,3 +241,32 @@ def test_viewer_without_display_says_so(bundle, monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     with pytest.raises(BackendError, match="no display"):
         bundle.backend.launch_viewer()
+
+
+def test_sim_view_without_display_exits_2_with_a_message(monkeypatch, capsys):
+    from routing.cli import main
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["sim", "view", "--preset", "rope"]) == 2
+    assert "no display" in capsys.readouterr().err
+
+
+def test_bench_sim_reports_the_run(tmp_path):
+    from sim.commands import bench_sim, load_scene_file
+
+    res = bench_sim(seconds=0.2)
+    assert res["sim_s"] == pytest.approx(0.2, abs=0.006)
+    assert res["cable_vertices"] == 51 and res["n_substeps"] == 6
+    assert res["real_time_factor"] > 0 and res["max_contacts"] > 0
+    drag = bench_sim(seconds=0.3, drag_speed_m_s=0.05)
+    assert drag["fraction_between_pads"] == 1.0
+    with pytest.raises(ConfigError, match="--seconds 0 is out of range"):
+        bench_sim(seconds=0.0)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("scene:\n  cable: {preset: hdmi}\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml: scene.cable.preset: unknown DLO preset"):
+        load_scene_file(bad)
+    good = tmp_path / "good.yaml"
+    good.write_text("cable: {preset: tube, length_m: 0.7}\n")
+    assert load_scene_file(good).cable.length_m == 0.7
