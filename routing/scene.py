@@ -167,12 +167,15 @@ class ClampConfig:
     """Fixture 0: the clamp holding the cable's fixed end (first edge pinned).
 
     ``position_m`` (x, y) in W of the cable's first vertex, ``yaw_rad`` the direction in
-    which the cable leaves the clamp (0 = +x of W).
+    which the cable leaves the clamp (0 = +x of W). ``height_m`` raises the clamped end
+    above the table (m, cable axis above its lying height), so that the cable can be grasped
+    beside the clamp; the cable leaves the clamp horizontally and drapes down to the table.
     """
 
     position_m: tuple[float, float] = (0.40, -0.45)
     yaw_rad: float = math.pi / 2
     name: str = "clamp"
+    height_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -225,7 +228,7 @@ _CABLE_KEYS = ("preset", "length_m", "shape", "seed", "segment_length_m", "max_c
 _MATERIAL_KEYS = ("diameter_m", "linear_density_kg_m", "young_pa", "poisson", "friction",
                   "damping_s")
 _TOP_KEYS = ("cable", "clamp", "fixtures", "table", "targets", "directions", "name")
-_CLAMP_KEYS = ("position_m", "yaw_rad", "name")
+_CLAMP_KEYS = ("position_m", "yaw_rad", "name", "height_m")
 _FIXTURE_KEYS = ("name", "position_m", "yaw_rad", "slot_width_m")
 _TABLE_KEYS = ("center_m", "size_m", "top_z_m", "thickness_m", "edge_margin_m")
 
@@ -245,6 +248,7 @@ _RANGES: dict[str, tuple[float | None, float | None, bool]] = {
     "thickness_m": (0.005, 0.2, False),
     "edge_margin_m": (0.0, 0.2, False),
     "top_z_m": (-1.0, 1.0, False),
+    "height_m": (0.0, 0.3, False),
 }
 
 
@@ -396,6 +400,8 @@ def _parse_clamp(ctx: _Ctx, data: Any, table: TableConfig) -> ClampConfig:
         kwargs["yaw_rad"] = _number(ctx, ("clamp", "yaw_rad"), data["yaw_rad"])
     if "name" in data:
         kwargs["name"] = _name(ctx, ("clamp", "name"), data["name"])
+    if "height_m" in data:
+        kwargs["height_m"] = _number(ctx, ("clamp", "height_m"), data["height_m"])
     clamp = ClampConfig(**kwargs)
     _check_on_table(ctx, ("clamp", "position_m"), clamp.position_m, table)
     return clamp

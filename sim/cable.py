@@ -29,6 +29,8 @@ CABLE_PRIORITY = 1
 EDGE_SOLREF: tuple[float, float] = (0.004, 1.0)
 #: Clearance (m) between the cable's surface and the table in the initial pose.
 INITIAL_CLEARANCE_M = 2e-4
+#: Arc length (m) over which a raised clamp's cable drops to the table in the initial shape.
+DRAPE_LENGTH_M = 0.15
 #: Length (m) at the clamped end that stays straight in the random shape.
 STRAIGHT_LEAD_M = 0.06
 
@@ -112,7 +114,21 @@ def cable_points_w(scene: SceneConfig) -> np.ndarray:
     if not _on_table(xy, scene.table):
         raise ConfigError("scene.cable.length_m: the cable leaves the table; valid: a length and "
                           "clamp pose that keep it on the table")
-    return np.column_stack([xy, np.full(len(xy), z)])
+    return np.column_stack([xy, z + clamp_drape_m(scene)])
+
+
+def clamp_drape_m(scene: SceneConfig) -> np.ndarray:
+    """Initial height (N,) of each vertex above the lying height, m: ``clamp.height_m`` for
+    the clamped edge and the straight lead, then a smooth (cosine) drop to the table over
+    ``DRAPE_LENGTH_M`` of arc length. Zero everywhere when the clamp is on the table."""
+    h = scene.clamp.height_m
+    n = scene.cable.n_vertices
+    if h <= 0.0:
+        return np.zeros(n)
+    s = np.linspace(0.0, scene.cable.length_m, n)
+    lead = scene.cable.length_m / (n - 1)
+    u = np.clip((s - lead) / DRAPE_LENGTH_M, 0.0, 1.0)
+    return h * 0.5 * (1.0 + np.cos(np.pi * u))
 
 
 def cable_xml(scene: SceneConfig, name: str = "cable", extra: str = "") -> str:

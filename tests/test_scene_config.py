@@ -6,6 +6,7 @@ import ast
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from routing.errors import ConfigError, RoutingError
@@ -123,3 +124,17 @@ def test_scene_module_does_not_import_mujoco(repo_root: Path):
     names |= {n.module.split(".")[0] for n in ast.walk(tree)
               if isinstance(n, ast.ImportFrom) and n.module}
     assert "mujoco" not in names and "sim" not in names
+
+
+def test_clamp_height_is_parsed_range_checked_and_raises_the_clamped_end():
+    from sim.cable import cable_points_w
+
+    scene = parse_scene({"clamp": {"height_m": 0.05}})
+    assert scene.clamp.height_m == pytest.approx(0.05)
+    pts = cable_points_w(scene)
+    lying = cable_points_w(default_scene())
+    assert pts[0, 2] - lying[0, 2] == pytest.approx(0.05)
+    assert pts[1, 2] - lying[1, 2] == pytest.approx(0.05)  # the pinned edge is horizontal
+    assert np.allclose(pts[12:, 2], lying[12:, 2])  # on the table after the drape
+    with pytest.raises(ConfigError, match="clamp.height_m"):
+        parse_scene({"clamp": {"height_m": 0.5}})
