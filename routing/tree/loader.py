@@ -1003,7 +1003,7 @@ class Guard(PortsMixin, py_trees.decorators.EternalGuard, register=False):
         actual = bb.get(self.key)
         try:
             return bool(_compare(actual, self.op, self.value))
-        except TypeError:
+        except Exception:  # noqa: BLE001 - incomparable (e.g. an array): does not hold
             return False
 
 

@@ -408,15 +408,26 @@ class Skill(PortsMixin, py_trees.behaviour.Behaviour):
         try:
             yield from super().tick()
         except Exception as exc:  # noqa: BLE001 - an exception in a node is its FAILURE
-            self.error = f"{type(exc).__name__}: {exc}"
-            self.error_traceback = traceback.format_exc()
-            self.feedback_message = self.error
-            try:
-                self.stop(py_trees.common.Status.FAILURE)
-            except Exception as exc2:  # noqa: BLE001
-                self.error += f" (and terminate() raised {type(exc2).__name__}: {exc2})"
-                self.status = py_trees.common.Status.FAILURE
+            self._record(exc)
+            self.stop(py_trees.common.Status.FAILURE)
+            self.status = py_trees.common.Status.FAILURE
             yield self
+
+    def stop(self, new_status: py_trees.common.Status) -> None:
+        """py_trees' stop(); an exception in ``terminate()`` is recorded, not raised."""
+        try:
+            super().stop(new_status)
+        except Exception as exc:  # noqa: BLE001
+            self._record(exc, during="terminate()")
+            self.status = new_status
+
+    def _record(self, exc: Exception, during: str = "") -> None:
+        text = f"{type(exc).__name__}: {exc}"
+        if during:
+            text = f"{during} raised {text}"
+        self.error = text if self.error is None else f"{self.error}; {text}"
+        self.error_traceback = traceback.format_exc()
+        self.feedback_message = self.error
 
 
 _SKILLS: dict[str, type[Skill]] = {}

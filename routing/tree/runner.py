@@ -264,25 +264,22 @@ def _loop(tf: TreeFile, cfg: RunConfig, bundle: BackendBundle, ticks_fh: Any,
                 last_status[key] = st
         return new_error
 
-    # ---- setup
-    try:
-        for path, node in nodes:
-            try:
-                node.setup(backend=backend)
-            except Exception as exc:
-                raise _SetupError(path, exc) from exc
-    except _SetupError as exc:
-        status = "ERROR"
-        reason = f"setup of {exc.path} failed: {type(exc.exc).__name__}: {exc.exc}"
-        errors.append({"path": exc.path, "error": f"{type(exc.exc).__name__}: {exc.exc}",
-                       "t_s": 0.0})
-        print(f"routing run: {reason}", file=log)
-
     tree = py_trees.trees.BehaviourTree(root)
     visitor = _TickVisitor()
     tree.visitors.append(visitor)
     last_print = 0.0
     try:
+        # ---- setup
+        for path, node in nodes:
+            try:
+                node.setup(backend=backend)
+            except Exception as exc:  # noqa: BLE001
+                status = "ERROR"
+                reason = f"setup of {path} failed: {type(exc).__name__}: {exc}"
+                errors.append({"path": path, "error": f"{type(exc).__name__}: {exc}", "t_s": 0.0})
+                print(f"routing run: {reason}", file=log)
+                break
+        # ---- ticks
         while status == "RUNNING":
             t_now = backend.time_s()
             try:
@@ -402,13 +399,6 @@ def _loop(tf: TreeFile, cfg: RunConfig, bundle: BackendBundle, ticks_fh: Any,
         "criteria": criteria,
         "backend_info": _jsonable(bundle.info),
     }
-
-
-class _SetupError(Exception):
-    def __init__(self, path: str, exc: Exception):
-        super().__init__(path)
-        self.path = path
-        self.exc = exc
 
 
 def _node_type(node: py_trees.behaviour.Behaviour) -> str:

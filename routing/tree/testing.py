@@ -130,6 +130,20 @@ class Raise(Skill):
         return Status.RUNNING
 
 
+class RaiseOnStop(Skill):
+    """RUNNING; ``terminate()`` raises RuntimeError('stuck') when the skill is stopped."""
+
+    SPEC = SkillSpec(name="RaiseOnStop", doc="RUNNING; terminate() raises RuntimeError.",
+                     group=GROUP)
+
+    def update(self) -> Status:
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status == Status.INVALID:
+            raise RuntimeError("stuck")
+
+
 class MoveHand(Skill):
     """Command the hand to ``q_rad`` for ``duration_s`` (backend time), then SUCCESS."""
 
@@ -158,7 +172,7 @@ class MoveHand(Skill):
 
 
 TESTING_SKILLS: tuple[type[Skill], ...] = (
-    Counter, AlwaysFail, AlwaysRunning, WriteValue, CheckValue, Raise, MoveHand,
+    Counter, AlwaysFail, AlwaysRunning, WriteValue, CheckValue, Raise, RaiseOnStop, MoveHand,
 )
 
 

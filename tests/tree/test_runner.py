@@ -237,3 +237,19 @@ def test_live_status_line_on_a_terminal(data_dir, fake_backend, monkeypatch):
     assert "RUNNING  /main/Counter" in lines[0] and "real time]" in lines[0]
     assert any("/main/timeout/MoveHand" in chunk for chunk in lines)
     assert text.endswith("\r\x1b[K")  # the line is cleared before the summary
+
+
+def test_exception_in_terminate_of_a_preempted_skill(write, tmp_path, fake_backend, capsys):
+    """A timeout stops the running skill; its terminate() raises: logged with its path."""
+    p = write("t.yaml", "run: {on_exception: continue}\ntree:\n  selector:\n"
+                        "    - timeout: {skill: RaiseOnStop}\n      s: 0.05\n"
+                        "    - skill: Counter\n      params: {n: 1}\n  name: main\n")
+    out = tmp_path / "run"
+    code, _, err = _run([str(p), "--backend", "fake", "--out", str(out)], capsys)
+    result, ticks = _read(out)
+    assert code == 0 and result["status"] == "SUCCESS"
+    assert result["errors"][0]["path"] == "/main/timeout/RaiseOnStop"
+    assert result["errors"][0]["error"] == "terminate() raised RuntimeError: stuck"
+    assert "error in /main/timeout/RaiseOnStop: terminate() raised RuntimeError: stuck" in err
+    line = [t for t in ticks if t["path"] == "/main/timeout/RaiseOnStop" and t["new"] == "INVALID"]
+    assert line and line[0]["error"].endswith("stuck")
