@@ -633,11 +633,13 @@ class _Pending:
 
 @dataclass
 class RenderStats:
-    """Counters of a :class:`GelSightSim`: rendered pairs and time spent rendering (s)."""
+    """Counters of a :class:`GelSightSim`: rendered pairs, wall and CPU time spent rendering
+    (s), and the last 10000 per-pair wall / CPU times (s)."""
 
     pairs: int = 0
     render_s: float = 0.0
-    per_pair_s: list[float] = field(default_factory=list)
+    per_pair_s: deque = field(default_factory=lambda: deque(maxlen=10000))
+    per_pair_cpu_s: deque = field(default_factory=lambda: deque(maxlen=10000))
 
 
 class GelSightSim:
@@ -707,6 +709,7 @@ class GelSightSim:
         if len(poses_sensor_w) != 2:
             raise TactileError(f"expected 2 sensor poses (index, thumb), got {len(poses_sensor_w)}")
         t0 = time.perf_counter()
+        c0 = time.process_time()
         checked = [_check_cable(c, f"cable {k}") for k, c in enumerate(cables)]
         out = []
         pens = []
@@ -720,6 +723,7 @@ class GelSightSim:
         self.stats.pairs += 1
         self.stats.render_s += dt
         self.stats.per_pair_s.append(dt)
+        self.stats.per_pair_cpu_s.append(time.process_time() - c0)
         return out[0], out[1]
 
     def _render_one(self, sensor: int, t_s: float, pose: np.ndarray,
@@ -745,7 +749,9 @@ class GelSightSim:
         sh.update(v_s_list, peak, touching if peak > 0 else None)
         weights = self._marker_weights(sensor, spread, peak / DEPTH_UNIT_M) if peak > 0 else None
         markers = sh.markers_px(weights)
-        frame = TactileFrame(sensor=sensor, depth=depth.astype(np.float32, copy=False), stamp_s=float(t_s),
+        depth = depth.astype(np.float32, copy=False)
+        depth.setflags(write=False)  # frames are shared by every reader until the next capture
+        frame = TactileFrame(sensor=sensor, depth=depth, stamp_s=float(t_s),
                              marker_px=markers, marker_init_px=sh.init_px.copy())
         return frame, peak
 
@@ -774,7 +780,8 @@ class MujocoGelSight:
     """The sim backend's tactile source (``sim.tactile_placeholder.TactileSource``): a
     :class:`GelSightSim` fed from a MuJoCo model/data.
 
-    Sensor frames are the sites ``finger0_tip_center`` and ``thumb_tip_center``; the cable
+    Sensor frames are the sites ``sites`` (default ``finger0_tip_center``,
+    ``thumb_tip_center``); the cable
     is the flex named ``cable_flex`` (default ``cable``) (vertices ``data.flexvert_xpos``, radius
     ``model.flex_radius``); the gel thickness is read from the ``index_gel`` geom when the
     model has it (box half-height x 2). :meth:`update` is cheap when no capture is due.
@@ -783,21 +790,22 @@ class MujocoGelSight:
     name = "gelsight"
 
     def __init__(self, params: GelSightParams | None = None, seed: int = 0,
-                 cable_flex: str = "cable") -> None:
+                 cable_flex: str = "cable", sites: tuple[str, str] | None = None) -> None:
+        from routing.backend import TIP_FRAMES
+
         self._params_in = params
         self.cable_flex = cable_flex
+        self.site_names: tuple[str, str] = tuple(sites) if sites is not None else TIP_FRAMES
         self.sim = GelSightSim(params, seed=int(seed))
         self._sites: tuple[int, int] | None = None
         self._flex: tuple[int, int, float] | None = None
         self._model_id: int | None = None
 
     def _bind(self, model) -> None:
-        from routing.backend import TIP_FRAMES
-
         try:
-            sites = tuple(int(model.site(n).id) for n in TIP_FRAMES)
+            sites = tuple(int(model.site(n).id) for n in self.site_names)
         except KeyError:
-            raise TactileError(f"GelSight sim: the model has no sensor sites {TIP_FRAMES}") from None
+            raise TactileError(f"GelSight sim: the model lacks the sensor sites {self.site_names}") from None
         import mujoco  # only the backend seam needs MuJoCo's name lookup
 
         fid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, self.cable_flex)

@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -32,6 +33,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from routing.backend import TactileFrame
 from routing.errors import ConfigError, RoutingError, choices
 from sim.gelsight import GEL_SIZE_M, GelSightParams, GelSightSim
 
@@ -202,103 +204,130 @@ def write_depth_png(path: Path, depth: np.ndarray) -> None:
         raise RoutingError(f"{path}: cannot write the PNG (disk full or no permission?)")
 
 
+@dataclass
+class RecordedFrame:
+    """One frame of a record scene: index, time (s), sensor poses in the scene's world (= sensor
+    0's nominal frame), cable vertices (N, 3), the rendered pair and the ground-truth row."""
+
+    index: int
+    t_s: float
+    poses_w: tuple[np.ndarray, np.ndarray]
+    vertices_w: np.ndarray
+    pair: tuple[TactileFrame, TactileFrame]
+    truth: dict[str, Any]
+
+    @property
+    def pose_1_in_0(self) -> np.ndarray:
+        return np.linalg.inv(self.poses_w[0]) @ self.poses_w[1]
+
+
+class RecordScene:
+    """The record scene (module docstring) for ``frames`` frames of preset ``preset``."""
+
+    def __init__(self, preset: str = "default", frames: int = 150, seed: int = 0,
+                 params: GelSightParams | None = None) -> None:
+        import mujoco
+
+        if preset not in PRESETS:
+            raise ConfigError(f"--preset {preset!r}: unknown preset; {choices(PRESETS)}")
+        if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
+            raise ConfigError(f"--frames {frames!r}: expected an integer >= 1")
+        self._mj = mujoco
+        self.preset_name, self.n_frames, self.seed = preset, frames, seed
+        self.preset = PRESETS[preset]
+        self.params = params or GelSightParams()
+        rng = np.random.default_rng(seed)
+        self.model = mujoco.MjModel.from_xml_string(scene_xml(self.preset, self.params.gel_thickness_m))
+        self.data = mujoco.MjData(self.model)
+        self._pad1 = self.model.body("pad1").mocapid[0]
+        self._target = self.model.body("target").mocapid[0]
+        self._sites = (self.model.site("sensor0").id, self.model.site("sensor1").id)
+        self.pose1_nominal = pad1_pose(self.preset, rng)
+        self.sim = GelSightSim(self.params, seed=int(rng.integers(2**31)))
+        self.duration_s = frames / self.params.fps
+        self._open_gap = 2 * self.preset.radius_m + 1.5e-3
+
+    def _set_pads(self, t_rec: float, closing: float) -> None:
+        # small slow wobble of the misalignment (finger compliance): +-20 % of the offset
+        pose = self.pose1_nominal.copy()
+        pose[:2, 3] *= 1.0 + 0.2 * math.sin(2 * math.pi * 0.7 * t_rec)
+        gap = self.pose1_nominal[2, 3]
+        pose[2, 3] = self._open_gap + (gap - self._open_gap) * closing
+        self.data.mocap_pos[self._pad1] = pose[:3, 3]
+        self.data.mocap_quat[self._pad1] = _quat(pose[:3, :3])
+        rot, pos = sweep(t_rec, self.duration_s, self.preset)
+        self.data.mocap_pos[self._target] = pos
+        self.data.mocap_quat[self._target] = _quat(rot)
+
+    def run(self) -> Iterator[RecordedFrame]:
+        """Settle (pads close), then yield the frames at the capture rate of simulated time."""
+        mj, m, d = self._mj, self.model, self.data
+        period_steps = max(1, int(round(1.0 / (self.params.fps * TIMESTEP_S))))
+        settle_steps = int(round(SETTLE_S / TIMESTEP_S))
+        self._set_pads(0.0, 0.0)
+        mj.mj_forward(m, d)
+        for k in range(settle_steps):
+            self._set_pads(0.0, min(1.0, k / (0.6 * settle_steps)))
+            mj.mj_step(m, d)
+        step = 0
+        for i in range(self.n_frames):
+            while step < i * period_steps:
+                self._set_pads(step * TIMESTEP_S, 1.0)
+                mj.mj_step(m, d)
+                step += 1
+            t = i / self.params.fps
+            poses = []
+            for sid in self._sites:
+                p = np.eye(4)
+                p[:3, :3] = d.site_xmat[sid].reshape(3, 3)
+                p[:3, 3] = d.site_xpos[sid]
+                poses.append(p)
+            verts = d.flexvert_xpos.copy()
+            pair = self.sim.render_pair(t, poses, [(verts, self.preset.radius_m)])
+            verts_s0 = (verts - poses[0][:3, 3]) @ poses[0][:3, :3]
+            axis = true_axis_in_sensor0(verts_s0, self.preset.radius_m)
+            pen = self.sim.last_indentation_m
+            row: dict[str, Any] = {"frame": i, "good_contact": bool(axis is not None and min(pen) >= 0.05e-3)}
+            if axis is not None:
+                row.update(axis)
+            row["indentation_mm"] = [round(v * 1e3, 4) for v in pen]
+            row["stick_shear_mm"] = [[round(float(v) * 1e3, 4) for v in sh.stick_m] for sh in self.sim.shear]
+            yield RecordedFrame(i, t, (poses[0], poses[1]), verts, pair, row)
+
+
 def record_sequence(out: Path, preset: str = "default", frames: int = 150, seed: int = 0,
                     overwrite: bool = False, params: GelSightParams | None = None) -> dict[str, Any]:
     """Record ``frames`` frame pairs into ``out``; returns a summary (counts, ranges)."""
-    import mujoco
-
-    if preset not in PRESETS:
-        raise ConfigError(f"--preset {preset!r}: unknown preset; {choices(PRESETS)}")
-    if not isinstance(frames, int) or frames < 1:
-        raise ConfigError(f"--frames {frames!r}: expected an integer >= 1")
     out = Path(out)
+    scene = RecordScene(preset, frames, seed, params)
     _check_out_dir(out, overwrite)
-    pre = PRESETS[preset]
-    gp = params or GelSightParams()
-    rng = np.random.default_rng(seed)
-    model = mujoco.MjModel.from_xml_string(scene_xml(pre, gp.gel_thickness_m))
-    data = mujoco.MjData(model)
-    pad1_id = model.body("pad1").mocapid[0]
-    target_id = model.body("target").mocapid[0]
-    site0, site1 = model.site("sensor0").id, model.site("sensor1").id
-    pose1_nominal = pad1_pose(pre, rng)
-    sim = GelSightSim(gp, seed=int(rng.integers(2**31)))
-    fps = gp.fps
-    duration = frames / fps
-    period_steps = max(1, int(round(1.0 / (fps * TIMESTEP_S))))
-    settle_steps = int(round(SETTLE_S / TIMESTEP_S))
-    open_gap = 2 * pre.radius_m + 1.5e-3
-
     for sub in ("tactile_0_depth_img", "tactile_1_depth_img", "tactile_0_marker_pos", "tactile_1_marker_pos",
                 "tactile_0_marker_pos_init", "tactile_1_marker_pos_init"):
         (out / sub).mkdir(parents=True, exist_ok=True)
-
-    def set_pads(t_rec: float, closing: float) -> None:
-        # small slow wobble of the misalignment (finger compliance): +-20 % of the offset
-        pose = pose1_nominal.copy()
-        wob = 1.0 + 0.2 * math.sin(2 * math.pi * 0.7 * t_rec)
-        pose[:2, 3] *= wob
-        gap = pose1_nominal[2, 3]
-        pose[2, 3] = open_gap + (gap - open_gap) * closing
-        data.mocap_pos[pad1_id] = pose[:3, 3]
-        data.mocap_quat[pad1_id] = _quat(pose[:3, :3])
-        rot, pos = sweep(t_rec, duration, pre)
-        data.mocap_pos[target_id] = pos
-        data.mocap_quat[target_id] = _quat(rot)
-
-    set_pads(0.0, 0.0)
-    mujoco.mj_forward(model, data)
-    for k in range(settle_steps):
-        set_pads(0.0, min(1.0, k / (0.6 * settle_steps)))
-        mujoco.mj_step(model, data)
-
     stamps, poses, truth_rows = [], [], []
-    n_good = 0
-    step = 0
-    for i in range(frames):
-        while step < i * period_steps:
-            set_pads(step * TIMESTEP_S, 1.0)
-            mujoco.mj_step(model, data)
-            step += 1
-        t = i / fps
-        pose_w = []
-        for sid in (site0, site1):
-            p = np.eye(4)
-            p[:3, :3] = data.site_xmat[sid].reshape(3, 3)
-            p[:3, 3] = data.site_xpos[sid]
-            pose_w.append(p)
-        verts = data.flexvert_xpos.copy()
-        pair = sim.render_pair(t, pose_w, [(verts, pre.radius_m)])
-        pose_1_in_0 = np.linalg.inv(pose_w[0]) @ pose_w[1]
-        for k, fr in enumerate(pair):
-            write_depth_png(out / f"tactile_{k}_depth_img" / f"{i}.png", fr.depth)
-            np.save(out / f"tactile_{k}_marker_pos" / f"{i}.npy", fr.marker_px.ravel())
-            np.save(out / f"tactile_{k}_marker_pos_init" / f"{i}.npy", fr.marker_init_px.ravel())
-        verts_s0 = (verts - pose_w[0][:3, 3]) @ pose_w[0][:3, :3]
-        axis = true_axis_in_sensor0(verts_s0, pre.radius_m)
-        pen = sim.last_indentation_m
-        good = axis is not None and min(pen) >= 0.05e-3
-        n_good += int(good)
-        row: dict[str, Any] = {"frame": i, "good_contact": bool(good)}
-        if axis is not None:
-            row.update(axis)
-        row["indentation_mm"] = [round(p * 1e3, 4) for p in pen]
-        row["stick_shear_mm"] = [[round(float(v) * 1e3, 4) for v in sh.stick_m] for sh in sim.shear]
-        truth_rows.append(row)
-        stamps.append(t)
-        poses.append(pose_1_in_0)
-
+    for fr in scene.run():
+        i = fr.index
+        for k, tf in enumerate(fr.pair):
+            write_depth_png(out / f"tactile_{k}_depth_img" / f"{i}.png", tf.depth)
+            np.save(out / f"tactile_{k}_marker_pos" / f"{i}.npy", tf.marker_px.ravel())
+            np.save(out / f"tactile_{k}_marker_pos_init" / f"{i}.npy", tf.marker_init_px.ravel())
+        truth_rows.append(fr.truth)
+        stamps.append(fr.t_s)
+        poses.append(fr.pose_1_in_0)
     np.savez(out / "frames.npz", timestamp=np.array(stamps), tactile_1_pose_in_tactile_0=np.array(poses))
     with open(out / "ground_truth.jsonl", "w") as fh:
         for row in truth_rows:
             fh.write(json.dumps(row) + "\n")
     pose_arr = np.array([r["pose"] for r in truth_rows if "pose" in r])
+    gp = scene.params
     summary: dict[str, Any] = {
-        "preset": preset, "frames": frames, "seed": seed, "good_contact_frames": n_good,
-        "fps": fps, "preset_params": asdict(pre),
+        "preset": preset, "frames": frames, "seed": seed,
+        "good_contact_frames": sum(int(r["good_contact"]) for r in truth_rows),
+        "fps": gp.fps, "preset_params": asdict(scene.preset),
         "gelsight_params": {k: v for k, v in asdict(gp).items() if k != "background"},
-        "pose_1_in_0_nominal": pose1_nominal.tolist(),
-        "render_ms_per_pair_median": float(np.median(sim.stats.per_pair_s) * 1e3),
+        "pose_1_in_0_nominal": scene.pose1_nominal.tolist(),
+        "render_ms_per_pair_median": float(np.median(scene.sim.stats.per_pair_s) * 1e3),
+        "render_cpu_ms_per_pair_median": float(np.median(scene.sim.stats.per_pair_cpu_s) * 1e3),
     }
     if pose_arr.size:
         yaw, tilt = np.degrees(pose_arr[:, 5]), np.degrees(pose_arr[:, 4])
