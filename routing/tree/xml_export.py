@@ -144,8 +144,39 @@ def to_xml(tree_file: TreeFile) -> str:
     root.append(main)
     for bt in ex.trees:
         root.append(bt)
+    root.append(_nodes_model(tree_file))
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _nodes_model(tree_file: TreeFile) -> ET.Element:
+    """``<TreeNodesModel>``: the skills used (parameters as input ports) for BT editors."""
+    model = ET.Element("TreeNodesModel")
+    used = sorted({n.skill for n in tree_file.root.iterate() if n.skill})
+    for name in used:
+        cls = get_skill(name)
+        if cls is None:  # pragma: no cover - validated
+            continue
+        spec = cls.SPEC
+        el = ET.SubElement(model, "Action", {"ID": name})
+        for p in spec.params:
+            attrs = {"name": p.name}
+            if p.default is not None and not isinstance(p.default, (dict, list, tuple)):
+                attrs["default"] = _attr_value(p.default, name)
+            unit = f" [{p.unit}]" if p.unit else ""
+            ET.SubElement(el, "input_port", attrs).text = f"{p.kind}{unit}: {p.doc}"
+        for port in spec.inputs:
+            ET.SubElement(el, "input_port", {"name": port.name}).text = \
+                f"{port.kind} (blackboard): {port.doc}"
+        for port in spec.outputs:
+            ET.SubElement(el, "output_port", {"name": port.name}).text = \
+                f"{port.kind} (blackboard): {port.doc}"
+    if any(n.keyword == "guard" for n in tree_file.root.iterate()):
+        el = ET.SubElement(model, "Decorator", {"ID": "Guard"})
+        for name, doc in (("key", "absolute blackboard key"), ("op", "comparison"),
+                          ("value", "JSON literal")):
+            ET.SubElement(el, "input_port", {"name": name}).text = doc
+    return model
 
 
 def node_registry() -> dict[str, Any]:
