@@ -126,3 +126,28 @@ def test_seated_geometry():
     assert seated(clip, across, r)  # it passes through the slot region (walls would stop it)
     assert clip.slot_width_m == pytest.approx(0.9 * 0.004)
     assert clip.entrance_m == pytest.approx(0.75 * 0.004)
+
+
+def test_robot_gels_collide_with_the_cable():
+    world = build_world(parse_scene({}), robot=True)
+    model, data = world.model, world.make_data()
+    adr = model.flex_vertadr[world.flex_id]
+    k = 25  # move vertex 25 (via its slide joints) onto each gel's surface centre
+    body = model.flex_vertbodyid[adr + k]
+    jnts = [j for j in range(model.njnt) if model.jnt_bodyid[j] == body]
+    assert len(jnts) == 3
+    q_rest = data.qpos.copy()
+    for geom_name in ("index_gel", "thumb_gel"):
+        gid = model.geom(geom_name).id
+        data.qpos[:] = q_rest
+        mujoco.mj_forward(model, data)
+        target = data.geom_xpos[gid]
+        start = cable_vertices(world, data)[k]
+        for j in jnts:
+            data.qpos[model.jnt_qposadr[j]] += (target - start) @ data.xaxis[j]
+        mujoco.mj_forward(model, data)
+        assert np.allclose(cable_vertices(world, data)[k], target, atol=1e-9)
+        hits = [c for c in data.contact[:data.ncon] if gid in (c.geom[0], c.geom[1])]
+        assert hits, f"{geom_name} does not touch the cable"
+        # the cable's contact parameters win (priority): its preset friction
+        assert hits[0].friction[0] == pytest.approx(DLO_PRESETS["usb"].friction)
