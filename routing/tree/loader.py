@@ -665,7 +665,10 @@ class _Loader:
         cls = get_skill(sk.value)
         if cls is None:
             valid = list(registered_skills())
-            raise _err(sk.mark, f"unknown skill {sk.value!r}{_suggest(sk.value, valid)}")
+            hint = "" if valid else (" (no skills are registered: they register when the skills "
+                                     "package is imported; test behaviours need "
+                                     "ROUTING_TEST_SKILLS=1)")
+            raise _err(sk.mark, f"unknown skill {sk.value!r}{_suggest(sk.value, valid)}{hint}")
         spec = cls.SPEC
         ir.skill = spec.name
         given: dict[str, Any] = {}

@@ -465,7 +465,7 @@ def get_skill(name: str) -> type[Skill] | None:
     return _SKILLS.get(name)
 
 
-_LOADED = False
+_LOADED: set[str] = set()
 
 
 def load_skills(package: str = "skills", extra_modules: Iterable[str] = ()) -> dict[str, type[Skill]]:
@@ -474,8 +474,7 @@ def load_skills(package: str = "skills", extra_modules: Iterable[str] = ()) -> d
     With the environment variable ``ROUTING_TEST_SKILLS=1`` the test behaviours of
     :mod:`routing.tree.testing` are registered too (group "testing").
     """
-    global _LOADED
-    if not _LOADED:
+    if package not in _LOADED:
         try:
             pkg = importlib.import_module(package)
         except ModuleNotFoundError:
@@ -487,7 +486,7 @@ def load_skills(package: str = "skills", extra_modules: Iterable[str] = ()) -> d
                 except Exception as exc:  # noqa: BLE001 - report which skill module is broken
                     raise ConfigError(f"could not import skill module {info.name}: "
                                       f"{type(exc).__name__}: {exc}") from exc
-        _LOADED = True
+        _LOADED.add(package)
     if os.environ.get("ROUTING_TEST_SKILLS") == "1":
         from routing.tree.testing import register_testing_skills
         register_testing_skills()

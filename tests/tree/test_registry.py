@@ -156,3 +156,35 @@ def test_port_defaults_make_an_input_optional():
     port = Port("speed_m_s", "float", unit="m/s", default=0.01)
     info = port.info()
     assert info.has_default and info.default_value == 0.01
+
+
+def test_a_broken_skill_module_is_named(tmp_path, monkeypatch):
+    pkg = tmp_path / "brokenskills"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "good.py").write_text("X = 1\n")
+    (pkg / "bad.py").write_text("import not_a_module_xyz\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(ConfigError, match=r"could not import skill module brokenskills.bad: "
+                                          r"ModuleNotFoundError: No module named 'not_a_module_xyz'"):
+        load_skills(package="brokenskills")
+
+
+def test_load_skills_imports_every_module_of_the_package(tmp_path, monkeypatch):
+    pkg = tmp_path / "extraskills"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "wave.py").write_text(
+        "from py_trees.common import Status\n"
+        "from routing.tree.registry import Skill, SkillSpec, register_skill\n"
+        "@register_skill\n"
+        "class Wave(Skill):\n"
+        "    SPEC = SkillSpec(name='Wave', doc='wave')\n"
+        "    def update(self):\n"
+        "        return Status.SUCCESS\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    try:
+        reg = load_skills(package="extraskills")
+        assert reg["Wave"].__module__ == "extraskills.wave"
+    finally:
+        unregister_skill("Wave")
