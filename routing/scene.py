@@ -139,7 +139,8 @@ class CableConfig:
     """The cable: material (a preset, optionally overridden), length and initial shape.
 
     ``shape`` "straight" lays the cable along the clamp's yaw; "random" lays a random smooth
-    planar curve drawn from ``seed`` (max curvature ``max_curvature_1_m``, 1/m). The rest
+    planar curve drawn from ``seed`` (None: the episode seed given to the backend, else 0;
+    max curvature ``max_curvature_1_m``, 1/m). The rest
     shape of the rod is its initial shape. ``segment_length_m`` is the target edge length
     of the discretisation (the vertex count is ``round(length_m / segment_length_m) + 1``).
     """
@@ -147,7 +148,7 @@ class CableConfig:
     material: DLOPreset = DLO_PRESETS[DEFAULT_PRESET]
     length_m: float = 1.0
     shape: CableShape = "straight"
-    seed: int = 0
+    seed: int | None = None
     segment_length_m: float = 0.02
     max_curvature_1_m: float = 6.0
 

@@ -356,8 +356,8 @@ def create(scene: SceneConfig | None = None, seed: int = 0, control_rate_hz: flo
            **kw: Any) -> BackendBundle:
     """Build the simulated world and return BackendBundle(SimBackend, SimGroundTruth).
 
-    ``seed`` seeds the random cable shape when the scene's cable has ``shape: random`` and
-    no explicit seed was given (seed 0). ``tactile`` is "gelsight" (the simulated GelSight
+    ``seed`` (the episode seed) seeds the random cable shape when the scene's cable gives
+    no ``seed`` of its own. ``tactile`` is "gelsight" (the simulated GelSight
     Minis of sim.gelsight, seeded with ``seed``), "placeholder" (flat frames) or a TactileSource.
     """
     if kw:
@@ -366,7 +366,9 @@ def create(scene: SceneConfig | None = None, seed: int = 0, control_rate_hz: flo
     scene = scene or default_scene()
     if not isinstance(scene, SceneConfig):
         raise BackendError(f"sim backend: scene must be a SceneConfig, got {type(scene).__name__}")
-    if scene.cable.shape == "random" and scene.cable.seed == 0 and seed:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise BackendError(f"sim backend: seed must be an integer >= 0, got {seed!r}")
+    if scene.cable.seed is None:
         from dataclasses import replace
 
         scene = replace(scene, cable=replace(scene.cable, seed=int(seed)))

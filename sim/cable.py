@@ -97,7 +97,8 @@ def cable_points_w(scene: SceneConfig) -> np.ndarray:
     if cable.shape == "straight":
         xy = _curve_xy(cable, clamp, None)
     else:
-        rng = np.random.default_rng(cable.seed)
+        seed = 0 if cable.seed is None else cable.seed
+        rng = np.random.default_rng(seed)
         min_dist = max(3.0 * cable.material.diameter_m, 0.02)
         for attempt in range(60):
             scale = 0.8 ** (attempt // 10)
@@ -110,7 +111,7 @@ def cable_points_w(scene: SceneConfig) -> np.ndarray:
                 f"scene.cable.shape: no random {cable.length_m:g} m curve from the clamp at "
                 f"({clamp.position_m[0]:g}, {clamp.position_m[1]:g}) fits on the table "
                 f"(x in {x0:g} .. {x1:g}, y in {y0:g} .. {y1:g} m) after 60 draws of seed "
-                f"{cable.seed}; valid: move the clamp, shorten the cable or use 'straight'")
+                f"{seed}; valid: move the clamp, shorten the cable or use 'straight'")
     if not _on_table(xy, scene.table):
         raise ConfigError("scene.cable.length_m: the cable leaves the table; valid: a length and "
                           "clamp pose that keep it on the table")

@@ -64,6 +64,8 @@ def _scene_from_args(args: argparse.Namespace) -> SceneConfig:
                  "length_m": over.get("length_m", scene.cable.length_m),
                  "shape": over.get("shape", scene.cable.shape),
                  "seed": over.get("seed", scene.cable.seed)}
+        if cable["seed"] is None:
+            del cable["seed"]
         base = parse_scene({"cable": cable, "clamp": {"position_m": list(scene.clamp.position_m),
                                                       "yaw_rad": scene.clamp.yaw_rad}},
                            source="command line")

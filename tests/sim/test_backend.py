@@ -270,3 +270,18 @@ def test_bench_sim_reports_the_run(tmp_path):
     good = tmp_path / "good.yaml"
     good.write_text("cable: {preset: tube, length_m: 0.7}\n")
     assert load_scene_file(good).cable.length_m == 0.7
+
+
+def test_episode_seed_draws_the_random_shape_unless_the_scene_fixes_it():
+    free = parse_scene({"cable": {"shape": "random", "length_m": 0.5}})
+    fixed = parse_scene({"cable": {"shape": "random", "length_m": 0.5, "seed": 9}})
+
+    def start(scene, seed):
+        return create(scene, seed=seed, tactile="placeholder", settle_s=0.0
+                      ).ground_truth.cable_vertices_w()
+
+    assert np.abs(start(free, 1) - start(free, 2)).max() > 0.01
+    assert np.allclose(start(free, 3), start(free, 3))
+    assert np.allclose(start(fixed, 1), start(fixed, 2))
+    with pytest.raises(BackendError, match="seed must be an integer >= 0"):
+        create(seed=-1)
