@@ -150,9 +150,9 @@ class Problem:
 _posv = lapack.get_lapack_funcs("posv", (np.eye(2),))
 
 
-def _spd_try(H: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, bool]:
-    """Solve H x = -g by Cholesky; (x, True), or (garbage, False) if H is not PD."""
-    _, x, info = _posv(H, -g)
+def _spd_try(H: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Solve H x = b by Cholesky; (x, True), or (garbage, False) if H is not PD."""
+    _, x, info = _posv(H, b)
     return x, info == 0
 
 
@@ -165,28 +165,31 @@ def _spd_solve(H: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def box_qp(H: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-           max_iter: int | None = None) -> np.ndarray:
+           max_iter: int | None = None, x_start: np.ndarray | None = None) -> np.ndarray:
     """Minimise 0.5 x^T H x + g^T x subject to lo <= x <= hi (H positive definite, lo <= 0 <= hi).
 
-    Active-set method: variables at a bound with the gradient pointing out start fixed;
-    solve on the free variables, fix those that leave the box at the bound, release fixed
-    ones whose multiplier has the wrong sign; at most ``max_iter`` (default 3 n) rounds; the
+    Active-set method: variables at a bound with the gradient pointing out (and those that
+    ``x_start``, e.g. the unconstrained minimiser, puts outside the box) start fixed; solve
+    on the free variables, fix those that leave the box at the bound, release the fixed one
+    whose multiplier has the most wrong sign; at most ``max_iter`` (default 3 n) rounds. The
     result is always within the box.
     """
     n = g.shape[0]
     at_lo = (lo >= 0.0) & (g > 0.0)
     at_hi = (hi <= 0.0) & (g < 0.0)
+    if x_start is not None:
+        at_lo |= x_start < lo
+        at_hi |= x_start > hi
     x = np.zeros(n)
     for _ in range(max_iter or 3 * n):
         fixed = at_lo | at_hi
-        any_fixed = fixed.any()
-        if any_fixed:
+        if fixed.any():
             x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
             Hm = H.copy()
             Hm[fixed] = 0.0
             Hm[:, fixed] = 0.0
             Hm[fixed, fixed] = 1.0
-            rhs = -g - H[:, fixed].dot(x[fixed])
+            rhs = -g - H.dot(x)
             rhs[fixed] = x[fixed]
             x = _spd_solve(Hm, rhs)
         else:
@@ -197,10 +200,10 @@ def box_qp(H: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
             at_lo |= new_lo
             at_hi |= new_hi
             continue
-        if not any_fixed:
+        if not fixed.any():
             return x
-        grad = H.dot(x) + g
-        wrong = np.where(at_lo, -grad, 0.0) + np.where(at_hi, grad, 0.0)
+        # multiplier of a fixed variable: (H x + g) must point out of the box
+        wrong = (H.dot(x) + g) * (at_hi.astype(float) - at_lo)
         j = int(np.argmax(wrong))
         if wrong[j] <= 1e-12 * (1.0 + abs(g[j])):
             return np.clip(x, lo, hi)
@@ -252,8 +255,9 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
     sum_i r_i d2r_i/dq2 by the structured secant update of Dennis, Gay and Welsch (1981)
     (this part matters here: the objectives conflict, so r does not vanish at the optimum
     and plain Gauss-Newton converges slowly). Each step minimises that model over the joint
-    box (:func:`box_qp`) and is kept only if C decreases. Stops when an accepted step
-    decreases C by less than ``tol`` * C (default 1e-8), or on a zero projected gradient.
+    box (:func:`box_qp`) and is kept only if C decreases. Stops when an accepted step, or
+    the model's next step, decreases C by less than ``tol`` * C (default 1e-8), or when no
+    descent step is left on the box (first-order optimal).
     """
     problem, q, lo, hi = _prepare(kin, q0, objectives, bounds)
     max_iter = DEFAULT_MAX_ITER["fast"] if max_iter is None else int(max_iter)
@@ -269,7 +273,6 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
     lam = LM_LAMBDA0 * scale
     lam_min = 1e-14 * scale
     nu = 2.0
-    diag = np.diag_indices(n)
     S = np.zeros((n, n))
     status, converged = "max_iter", False
     it = 0
@@ -279,22 +282,40 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
             status, converged = "converged (zero cost)", True
             break
         B = H + S
+        # guess of the active set: joints at a bound whose gradient points out of the box
+        fixed = ((q <= lo) & (g > 0.0)) | ((q >= hi) & (g < 0.0))
+        any_fixed = fixed.any()
+        rhs = -g
+        if any_fixed:
+            rhs[fixed] = 0.0
         while True:  # damping that makes the model positive definite
             M = B.copy()
-            M[diag] += lam
-            dq, ok = _spd_try(M, g)
+            M.flat[::n + 1] += lam
+            Mf = M
+            if any_fixed:
+                Mf = M.copy()
+                Mf[fixed] = 0.0
+                Mf[:, fixed] = 0.0
+                Mf[fixed, fixed] = 1.0
+            dq, ok = _spd_try(Mf, rhs)
             if ok:
                 break
             lam = max(4.0 * lam, 1e-8 * scale)
-        lo_q = lo - q
-        hi_q = hi - q
-        if (dq < lo_q).any() or (dq > hi_q).any():  # else dq already solves the box QP
-            dq = box_qp(M, g, lo_q, hi_q)
-        q_new = np.clip(q + dq, lo, hi)  # guard against rounding at the bounds
-        dq = q_new - q
+        q_new = q + dq
+        exact = not ((q_new < lo).any() or (q_new > hi).any())
+        if exact and any_fixed:  # KKT: the fixed joints' multipliers must push outward
+            mult = (M[fixed].dot(dq) + g[fixed]) * np.where(q[fixed] <= lo[fixed], 1.0, -1.0)
+            exact = bool(np.all(mult >= 0.0))
+        if not exact:  # solve the model on the box exactly
+            dq = box_qp(M, g, lo - q, hi - q, x_start=dq)
+            q_new = np.clip(q + dq, lo, hi)  # guard against rounding at the bounds
+            dq = q_new - q
         pred = -float(g.dot(dq)) - 0.5 * float(dq.dot(B.dot(dq)))
         if not pred > 0.0:  # no descent direction left on the box: first-order optimal
             status, converged = "converged (no descent step)", True
+            break
+        if pred <= tol * cost and nu == 2.0:  # model step after an accepted one: done
+            status, converged = "converged (predicted decrease < tol)", True
             break
         r_new, A_new = problem.residual_jacobian(q_new)
         cost_new = 0.5 * float(r_new.dot(r_new))
