@@ -72,7 +72,9 @@ def ascii_tree(tf) -> str:
         args = {k: v for k, v in n.args.items() if k != "explicit_name"}
         kw = n.keyword
         text = f"[{kw}] {n.name}" if n.name != kw else f"[{kw}]"
-        if kw == "guard":
+        if kw == "guard" and args.get("condition_skill"):
+            text += f" while {n.children[0].name} succeeds"
+        elif kw == "guard":
             text += f" while {args['key']} {args['op']} {args['value']!r}"
         elif args:
             text += " " + " ".join(f"{k}={_short(v)}" for k, v in args.items())
@@ -142,7 +144,7 @@ def _png(tf, out: Path) -> None:
             text = n.name if n.name == n.skill else f"{n.name}\n({n.skill})"
         else:
             text = f"{n.keyword}\n{n.name}" if n.name != n.keyword else n.keyword
-            if n.keyword == "guard":
+            if n.keyword == "guard" and not n.args.get("condition_skill"):
                 text += f"\n{n.args['key']} {n.args['op']} {n.args['value']!r}"
             for k in ("n", "s", "policy"):
                 if k in n.args:

@@ -619,7 +619,14 @@ class _Loader:
         elif kw == "guard":
             if "while" not in m.value:
                 raise _err(m.mark, "guard: needs a 'while:' condition, e.g. while: '{cable_held}'")
-            ir.args.update(self.condition(m.value["while"], ctx, ir))
+            cond = m.value["while"]
+            if isinstance(cond, YMap) and "skill" in cond.value:
+                # a condition skill: py_trees' eternal-guard idiom, a sequence without memory
+                # that ticks the condition before the child at every tick
+                ir.args["condition_skill"] = True
+                ir.children = self._children([cond, body], ctx, ir)
+                return
+            ir.args.update(self.condition(cond, ctx, ir))
         ir.children = self._children([body], ctx, ir)
 
     def condition(self, node: YNode, ctx: _Ctx, ir: IRNode) -> dict[str, Any]:
@@ -653,8 +660,9 @@ class _Loader:
             else:
                 op, value = ("falsy" if mm.group(1) else "truthy"), None
         else:
-            raise _err(node.mark, f"guard condition must be a string like '{{key}} == true' or a "
-                                  f"mapping {{key:, op:, value:}}, got {_describe(node)}")
+            raise _err(node.mark, f"guard condition must be a string like '{{key}} == true', a "
+                                  f"mapping {{key:, op:, value:}} or a condition skill "
+                                  f"{{skill: NAME}}, got {_describe(node)}")
         self.readers.append((key, object, node.mark, f"guard {ir.path}", True))
         return {"key": key, "op": op, "value": _jsonable(value)}
 
@@ -1047,6 +1055,8 @@ def _build(ir: IRNode, paths: dict[int, str],
         pol = OneShotPolicy.ON_COMPLETION if ir.args["policy"] == "on_completion" \
             else OneShotPolicy.ON_SUCCESSFUL_COMPLETION
         node = py_trees.decorators.OneShot(ir.name, children[0], policy=pol)
+    elif kw == "guard" and ir.args.get("condition_skill"):
+        node = py_trees.composites.Sequence(ir.name, memory=False, children=children)
     elif kw == "guard":
         node = Guard(ir.name, children[0], key=ir.args["key"], op=ir.args["op"],
                      value=json.dumps(ir.args["value"]))

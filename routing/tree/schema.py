@@ -67,7 +67,8 @@ CONSTRUCTS: dict[str, Construct] = {c.keyword: c for c in (
     Construct("one_shot", "decorator", "run the child to completion once, then keep its result",
               {"policy": "on_completion (default) or on_success"}),
     Construct("guard", "decorator", "tick the child only while a blackboard condition holds",
-              {"while": "'{key}', 'not {key}', '{key} OP value' or {key:, op:, value:}"}),
+              {"while": "'{key}', 'not {key}', '{key} OP value', {key:, op:, value:} or "
+                        "{skill: NAME, ...} (a condition skill)"}),
     Construct("success_is_failure", "decorator", "report SUCCESS as FAILURE"),
     Construct("failure_is_success", "decorator", "report FAILURE as SUCCESS"),
     Construct("success_is_running", "decorator", "report SUCCESS as RUNNING"),

@@ -101,6 +101,9 @@ class _Exporter:
             tag = "OneShot"
             a["policy"] = "ON_COMPLETION" if ir.args["policy"] == "on_completion" \
                 else "ON_SUCCESSFUL_COMPLETION"
+        elif kw == "guard" and ir.args.get("condition_skill"):
+            tag = "Sequence"  # the eternal-guard idiom: condition first, no memory
+            a["memory"] = "false"
         elif kw == "guard":
             tag = "Guard"
             a.update(key=ir.args["key"], op=ir.args["op"], value=json.dumps(ir.args["value"]))
@@ -171,7 +174,8 @@ def _nodes_model(tree_file: TreeFile) -> ET.Element:
         for port in spec.outputs:
             ET.SubElement(el, "output_port", {"name": port.name}).text = \
                 f"{port.kind} (blackboard): {port.doc}"
-    if any(n.keyword == "guard" for n in tree_file.root.iterate()):
+    if any(n.keyword == "guard" and not n.args.get("condition_skill")
+           for n in tree_file.root.iterate()):
         el = ET.SubElement(model, "Decorator", {"ID": "Guard"})
         for name, doc in (("key", "absolute blackboard key"), ("op", "comparison"),
                           ("value", "JSON literal")):

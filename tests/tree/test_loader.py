@@ -39,6 +39,7 @@ def test_every_construct_builds_the_py_trees_class(data_dir):
         (py_trees.decorators.Inverter, "inverter"),
         (py_trees.decorators.OneShot, "one_shot"),
         (Guard, "guard"),
+        (py_trees.composites.Sequence, "guard_skill"),
         (py_trees.decorators.SuccessIsFailure, "success_is_failure"),
         (py_trees.decorators.FailureIsSuccess, "failure_is_success"),
         (py_trees.decorators.SuccessIsRunning, "success_is_running"),
@@ -107,6 +108,22 @@ def test_guard_runs_the_child_only_while_the_condition_holds(write):
     child = built.root.children[0]
     assert built.root.status == Status.RUNNING and child.status == Status.RUNNING
     py_trees.blackboard.Blackboard.set("/go", 0.0)
+    built.root.tick_once()
+    assert built.root.status == Status.FAILURE and child.status == Status.INVALID
+
+
+def test_guard_with_a_condition_skill_is_a_sequence_without_memory(write):
+    p = write("t.yaml", "tree:\n  guard: {skill: AlwaysRunning}\n"
+                        "  while: {skill: CheckValue, params: {expected: 1}, ports: {value: '{v}'}}\n"
+                        "blackboard: {v: 1.0}\n")
+    tf = load_tree(p)
+    assert [n.path for n in tf.root.iterate()] == ["/guard", "/guard/CheckValue",
+                                                   "/guard/AlwaysRunning"]
+    built, statuses = _tick(tf, 2)
+    assert isinstance(built.root, py_trees.composites.Sequence) and built.root.memory is False
+    assert statuses == [Status.RUNNING, Status.RUNNING]
+    child = built.root.children[1]
+    py_trees.blackboard.Blackboard.set("/v", 2.0)  # the condition fails now
     built.root.tick_once()
     assert built.root.status == Status.FAILURE and child.status == Status.INVALID
 

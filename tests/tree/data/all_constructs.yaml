@@ -43,6 +43,9 @@ tree:
         params: {value: $constants.offset}
         ports: {out: "{offset}"}
       while: "{ready} == true"
+    - guard: {skill: Counter}
+      while: {skill: CheckValue, params: {expected: 0.05}, ports: {value: "{offset}"}}
+      name: guard_skill
     - success_is_failure: {skill: AlwaysFail}
     - failure_is_success: {skill: AlwaysFail}
     - success_is_running: {skill: Counter}
