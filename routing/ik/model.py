@@ -136,7 +136,7 @@ class RobotKinematics:
             n: int(model.getFrameId(n)) for n in dict.fromkeys(self.frame_names)}
         for frame in required_frames:
             self.frame_id(frame)  # raises if absent
-        self._q_last: np.ndarray | None = None
+        self._ref_columns: dict[tuple[str, str], np.ndarray | None] = {}
 
     # -- frames ---------------------------------------------------------------------------
     def frame_id(self, name: str, field: str = "frame") -> int:
@@ -147,6 +147,23 @@ class RobotKinematics:
                 f"{field}: unknown frame {name!r} in {self.path.name}; {choices(self.frame_ids)}"
             )
         return fid
+
+    def ancestor_columns(self, frame: str, ref: str) -> np.ndarray | None:
+        """If ``ref`` is rigidly attached to an ancestor of ``frame``'s parent joint, the
+        joint (v) indices that move ``ref`` (their columns of any ``frame``-in-``ref``
+        Jacobian are exactly zero); else None. Cached."""
+        key = (frame, ref)
+        if key not in self._ref_columns:
+            model = self.model
+            j_frame = model.frames[self.frame_ids[frame]].parentJoint
+            j_ref = model.frames[self.frame_ids[ref]].parentJoint
+            support = list(model.supports[j_frame])
+            cols = None
+            if j_ref in support:
+                cols = np.array([model.joints[j].idx_v for j in model.supports[j_ref] if j > 0],
+                                dtype=int)
+            self._ref_columns[key] = cols
+        return self._ref_columns[key]
 
     # -- joint vectors --------------------------------------------------------------------
     def to_model_q(self, q_rad: np.ndarray) -> np.ndarray:
@@ -337,10 +354,17 @@ class KinematicState:
         k = ("pJ", frame, ref, key)
         v = self._c.get(k)
         if v is None:
-            Jr = self.jacobian(ref)
-            X = self.point_jacobian(frame, point) - Jr[:3]
-            X += pin.skew(self._delta(frame, ref, point, key)).dot(Jr[3:])
-            v = self._c[k] = self.pose(ref)[:3, :3].T.dot(X)
+            RrT = self.pose(ref)[:3, :3].T
+            cols = self.kin.ancestor_columns(frame, ref)
+            if cols is not None:  # ref moves only with joints that move frame rigidly with it
+                v = RrT.dot(self.point_jacobian(frame, point))
+                v[:, cols] = 0.0
+            else:
+                Jr = self.jacobian(ref)
+                X = self.point_jacobian(frame, point) - Jr[:3]
+                X += pin.skew(self._delta(frame, ref, point, key)).dot(Jr[3:])
+                v = RrT.dot(X)
+            self._c[k] = v
         return v
 
     def angular_jacobian_in(self, frame: str, ref: str) -> np.ndarray:
@@ -348,6 +372,12 @@ class KinematicState:
         k = ("wJ", frame, ref)
         v = self._c.get(k)
         if v is None:
-            v = self._c[k] = self.pose(ref)[:3, :3].T.dot(
-                self.jacobian(frame)[3:] - self.jacobian(ref)[3:])
+            RrT = self.pose(ref)[:3, :3].T
+            cols = self.kin.ancestor_columns(frame, ref)
+            if cols is not None:
+                v = RrT.dot(self.jacobian(frame)[3:])
+                v[:, cols] = 0.0
+            else:
+                v = RrT.dot(self.jacobian(frame)[3:] - self.jacobian(ref)[3:])
+            self._c[k] = v
         return v
