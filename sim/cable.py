@@ -86,11 +86,20 @@ def _on_table(xy: np.ndarray, table: TableConfig) -> bool:
     return all(table.contains(float(x), float(y)) for x, y in xy)
 
 
+def _cuts_a_fixture(scene: SceneConfig, xy: np.ndarray) -> bool:
+    from sim.fixtures import clip_geometry, overlaps_walls
+
+    pts = np.column_stack([xy, np.full(len(xy), cable_height_w(scene))])
+    r = scene.cable.material.radius_m
+    return any(overlaps_walls(clip_geometry(f, scene), pts, r) for f in scene.fixtures)
+
+
 def cable_points_w(scene: SceneConfig) -> np.ndarray:
     """Initial (N, 3) vertex positions in W (m), from the clamped end.
 
     "random" draws a smooth planar curve from ``scene.cable.seed``; it retries (smaller
-    curvature, new draws) until the curve is on the table and does not cross itself.
+    curvature, new draws) until the curve is on the table, does not come close to itself
+    and does not cut through a fixture.
     """
     cable, clamp = scene.cable, scene.clamp
     z = cable_height_w(scene)
@@ -103,13 +112,15 @@ def cable_points_w(scene: SceneConfig) -> np.ndarray:
         for attempt in range(60):
             scale = 0.8 ** (attempt // 10)
             xy = _curve_xy(cable, clamp, rng, scale)
-            if _on_table(xy, scene.table) and _self_clearance_ok(xy, min_dist):
+            if (_on_table(xy, scene.table) and _self_clearance_ok(xy, min_dist)
+                    and not _cuts_a_fixture(scene, xy)):
                 break
         else:
             (x0, x1), (y0, y1) = scene.table.x_range(), scene.table.y_range()
             raise ConfigError(
                 f"scene.cable.shape: no random {cable.length_m:g} m curve from the clamp at "
                 f"({clamp.position_m[0]:g}, {clamp.position_m[1]:g}) fits on the table "
+                f"clear of the fixtures "
                 f"(x in {x0:g} .. {x1:g}, y in {y0:g} .. {y1:g} m) after 60 draws of seed "
                 f"{seed}; valid: move the clamp, shorten the cable or use 'straight'")
     if not _on_table(xy, scene.table):

@@ -109,6 +109,17 @@ def seated(geom: ClipGeometry, cable_w: np.ndarray, radius_m: float) -> bool:
     return bool(inside.any())
 
 
+def overlaps_walls(geom: ClipGeometry, cable_w: np.ndarray, radius_m: float) -> bool:
+    """True when the cable polyline ``cable_w`` (N, 3), W) cuts through a wall of the clip
+    (a cable lying in the slot, along it, does not)."""
+    f = geom.to_frame(_densify(cable_w, 0.001))
+    y = np.abs(f[:, 1])
+    hit = ((np.abs(f[:, 0]) <= 0.5 * geom.length_m + radius_m)
+           & (y > 0.5 * geom.slot_width_m) & (y < 0.5 * geom.slot_width_m + CLIP_WALL_M + radius_m)
+           & (f[:, 2] < geom.wall_top_m + radius_m))
+    return bool(hit.any())
+
+
 def _densify(points: np.ndarray, step: float) -> np.ndarray:
     out = [points[:1]]
     for a, b in zip(points[:-1], points[1:], strict=True):

@@ -23,15 +23,16 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from routing.errors import BackendError, ModelError
+from routing.errors import BackendError, ConfigError, ModelError
 from routing.scene import SceneConfig, default_scene
-from sim.cable import cable_xml
+from sim.cable import cable_points_w, cable_xml
 from sim.fixtures import (
     ClipGeometry,
     clamp_visual_xml,
     clip_geometry,
     clip_xml,
     defaults_xml,
+    overlaps_walls,
     table_xml,
 )
 
@@ -153,6 +154,17 @@ def merge_robot(scene_text: str, robot_path: Path) -> str:
     return ET.tostring(robot, encoding="unicode")
 
 
+def _check_clips_clear_of_cable(scene: SceneConfig) -> None:
+    pts = cable_points_w(scene)
+    r = scene.cable.material.radius_m
+    for i, f in enumerate(scene.fixtures):
+        if overlaps_walls(clip_geometry(f, scene), pts, r):
+            raise ConfigError(
+                f"scene.fixtures.{i}.position_m: fixture {f.name!r} at ({f.position_m[0]:g}, "
+                f"{f.position_m[1]:g}) with yaw {f.yaw_rad:g} rad cuts the cable's initial shape; "
+                f"valid: a position clear of the cable, or on it with the slot along it")
+
+
 def build_world(scene: SceneConfig | None = None, *, robot: bool = True,
                 timestep_s: float = DEFAULT_TIMESTEP_S, extra_worldbody: str = "",
                 extra_default: str = "") -> World:
@@ -161,6 +173,7 @@ def build_world(scene: SceneConfig | None = None, *, robot: bool = True,
     if not (1e-4 <= timestep_s <= 0.005):
         raise BackendError(f"timestep_s={timestep_s:g} is out of range; valid: 0.0001 .. 0.005 s")
     t0 = time.perf_counter()
+    _check_clips_clear_of_cable(scene)
     text = scene_xml(scene, timestep_s, extra_worldbody, extra_default)
     if robot:
         text = merge_robot(text, _robot_xml_path())

@@ -151,3 +151,16 @@ def test_robot_gels_collide_with_the_cable():
         assert hits, f"{geom_name} does not touch the cable"
         # the cable's contact parameters win (priority): its preset friction
         assert hits[0].friction[0] == pytest.approx(DLO_PRESETS["usb"].friction)
+
+
+def test_a_fixture_across_the_initial_cable_is_a_clear_error():
+    from routing.errors import ConfigError
+
+    aligned = parse_scene({"fixtures": [{"name": "ok", "position_m": [0.4, -0.2],
+                                         "yaw_rad": math.pi / 2}]})
+    assert "ok" in build_world(aligned, robot=False).clips
+    across = parse_scene({"fixtures": [{"name": "ok", "position_m": [0.6, 0.0]},
+                                       {"name": "x", "position_m": [0.4, -0.2], "yaw_rad": 0.0}]})
+    with pytest.raises(ConfigError, match=r"scene.fixtures.1.position_m: fixture 'x' .* cuts the "
+                                          r"cable's initial shape; valid:"):
+        build_world(across, robot=False)
