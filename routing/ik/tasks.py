@@ -154,6 +154,7 @@ class TaskRun:
     method: str
     results: list[IKResult] = field(default_factory=list)
     ms: list[float] = field(default_factory=list)
+    ms_min: list[float] = field(default_factory=list)
     grip_angle_deg: list[float] = field(default_factory=list)
     relative_tip_error_m: list[float] = field(default_factory=list)
 
@@ -170,9 +171,9 @@ def run_task(kin: RobotKinematics, task: str, method: str = "fast", repeats: int
              authors_bounds: bool = True, q0: np.ndarray = INITIAL_Q_RAD) -> TaskRun:
     """Run one experiment: solve every step warm-started from the previous solution.
 
-    ``repeats`` > 0 also times each step: median wall time (ms) of that many solves of
-    the step from the same warm start. ``authors_bounds`` narrows joint "0" to +-pi/4
-    as the authors' code does.
+    ``repeats`` > 0 also times each step: median (``ms``) and minimum (``ms_min``) wall
+    time of that many solves of the step from the same warm start, ms.
+    ``authors_bounds`` narrows joint "0" to +-pi/4 as the authors' code does.
     """
     if task not in STEP_BUILDERS:
         raise IKError(f"task: unknown IK experiment {task!r}; {choices(TASKS)}")
@@ -190,6 +191,7 @@ def run_task(kin: RobotKinematics, task: str, method: str = "fast", repeats: int
                 solve(kin, q, objectives, method=method, bounds=bounds)
                 times.append(time.perf_counter() - t0)
             run.ms.append(1e3 * float(np.median(times)))
+            run.ms_min.append(1e3 * float(np.min(times)))
         run.results.append(res)
         rel = next(e for o, e in zip(objectives, res.errors, strict=True)
                    if isinstance(o, RelativeTipPositionInHand))
