@@ -20,14 +20,17 @@ from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from routing.errors import ConfigError
 
-#: Largest tree file accepted, bytes.
-MAX_FILE_BYTES = 1_000_000
+#: Largest tree file accepted, bytes (real tree files are a few kB).
+MAX_FILE_BYTES = 256_000
 #: Deepest nesting of mappings/sequences accepted.
 MAX_DEPTH = 64
 #: Most aliases (``*name``) accepted in one document.
 MAX_ALIASES = 100
-#: Most nodes after expanding aliases (guards against "billion laughs").
-MAX_NODES = 200_000
+#: Most values after expanding aliases (guards against "billion laughs").
+MAX_NODES = 50_000
+
+# libyaml's parser when available (same events and marks, several times faster)
+_Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 _STANDARD_TAGS = {
     "tag:yaml.org,2002:str",
@@ -106,8 +109,13 @@ def _check_events(text: str, file: str) -> None:
     """Stream the parser events (no recursion) to enforce depth and alias limits."""
     depth = 0
     aliases = 0
+    count = 0
     try:
-        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+        for event in yaml.parse(text, Loader=_Loader):
+            count += 1
+            if count > 2 * MAX_NODES:
+                raise ConfigError(f"{_mark(file, event.start_mark)}: more than {MAX_NODES} values; "
+                                  "refusing a huge document")
             if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
                 depth += 1
                 if depth > MAX_DEPTH:
@@ -124,8 +132,6 @@ def _check_events(text: str, file: str) -> None:
                         f"{_mark(file, event.start_mark)}: more than {MAX_ALIASES} aliases (*name); "
                         "refusing a possible alias bomb"
                     )
-            elif isinstance(event, yaml.DocumentStartEvent) and event.explicit is False:
-                pass
     except yaml.MarkedYAMLError as exc:
         raise _yaml_error(exc, file) from None
     except yaml.YAMLError as exc:
@@ -213,7 +219,7 @@ def load_yaml_text(text: str, file: str = "<string>") -> YNode:
         raise ConfigError(f"{file}:1:1: file is empty (expected a YAML mapping with a 'tree:' key)")
     _check_events(text, file)
     try:
-        documents = list(yaml.compose_all(text, Loader=yaml.SafeLoader))
+        documents = list(yaml.compose_all(text, Loader=_Loader))
     except yaml.MarkedYAMLError as exc:
         raise _yaml_error(exc, file) from None
     except yaml.YAMLError as exc:

@@ -42,7 +42,7 @@ def test_alias_bomb_is_rejected():
     for i, name in enumerate("bcdefgh"):
         prev = "abcdefgh"[i]
         lines.append(f"{name}: &{name} [" + ",".join([f"*{prev}"] * 9) + "]")
-    with pytest.raises(ConfigError, match=r"expands to more than 200000 values \(alias bomb"):
+    with pytest.raises(ConfigError, match=r"expands to more than 50000 values \(alias bomb"):
         load_yaml_text("\n".join(lines) + "\n", "bomb.yaml")
 
 
@@ -59,6 +59,12 @@ def test_few_aliases_are_fine():
 def test_deep_nesting_is_rejected_without_recursion_error():
     text = "a: " + "[" * 5000 + "]" * 5000 + "\n"
     with pytest.raises(ConfigError, match=r"^f.yaml:1:\d+: nesting deeper than 64 levels"):
+        load_yaml_text(text, "f.yaml")
+
+
+def test_many_values_are_rejected():
+    text = "a: [" + "1, " * 60_000 + "1]\n"
+    with pytest.raises(ConfigError, match=r"^f.yaml:1:\d+: (document expands to )?more than 50000 values"):
         load_yaml_text(text, "f.yaml")
 
 
