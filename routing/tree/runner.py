@@ -268,6 +268,7 @@ def _loop(tf: TreeFile, cfg: RunConfig, bundle: BackendBundle, ticks_fh: Any,
     visitor = _TickVisitor()
     tree.visitors.append(visitor)
     last_print = 0.0
+    setup_wall_s = 0.0
     try:
         # ---- setup
         for path, node in nodes:
@@ -279,6 +280,8 @@ def _loop(tf: TreeFile, cfg: RunConfig, bundle: BackendBundle, ticks_fh: Any,
                 errors.append({"path": path, "error": f"{type(exc).__name__}: {exc}", "t_s": 0.0})
                 print(f"routing run: {reason}", file=log)
                 break
+        setup_wall_s = time.perf_counter() - wall_start
+        wall_start = time.perf_counter()  # the real-time factor counts the ticking only
         # ---- ticks
         while status == "RUNNING":
             t_now = backend.time_s()
@@ -388,6 +391,7 @@ def _loop(tf: TreeFile, cfg: RunConfig, bundle: BackendBundle, ticks_fh: Any,
         "sim_time_s": round(sim_time, 6),
         "wall_time_s": round(wall_time, 6),
         "realtime_factor": round(sim_time / wall_time, 3) if wall_time > 0 else None,
+        "setup_wall_s": round(setup_wall_s, 6),
         "ticks": n_ticks,
         "control_period_s": period,
         "max_time_s": max_time,
