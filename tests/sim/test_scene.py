@@ -164,3 +164,34 @@ def test_a_fixture_across_the_initial_cable_is_a_clear_error():
     with pytest.raises(ConfigError, match=r"scene.fixtures.1.position_m: fixture 'x' .* cuts the "
                                           r"cable's initial shape; valid:"):
         build_world(across, robot=False)
+
+
+def _tree_files():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    files = sorted((root / "trees").glob("**/*.yaml")) + sorted((root / "examples").glob("**/*.yaml"))
+    return files or [None]
+
+
+@pytest.mark.parametrize("path", _tree_files(), ids=lambda p: p.name if p else "none")
+def test_every_tree_scene_compiles_and_steps_one_second(path):
+    if path is None:
+        pytest.skip("no tree files with scenes yet under trees/ or examples/")
+    import yaml
+
+    data = yaml.safe_load(path.read_text())
+    if not isinstance(data, dict) or "scene" not in data:
+        pytest.skip(f"{path.name} has no scene: section")
+    scene = parse_scene(data["scene"] or {}, source=str(path))
+    world = build_world(scene, robot=True)
+    model, data_ = world.model, world.make_data()
+    from sim.robot import robot_index
+
+    idx = robot_index(model)
+    data_.ctrl[idx.actuator_id] = data_.qpos[idx.qpos_adr]
+    p0 = cable_vertices(world, data_)
+    for _ in range(int(round(1.0 / model.opt.timestep))):
+        mujoco.mj_step(model, data_)
+    assert np.isfinite(data_.qpos).all() and int(data_.warning.number.sum()) == 0
+    assert np.abs(cable_vertices(world, data_)[:2] - p0[:2]).max() < 1e-9
