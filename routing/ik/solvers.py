@@ -35,7 +35,7 @@ METHODS: tuple[str, ...] = ("fast", "slsqp", "dls")
 DEFAULT_MAX_ITER: dict[str, int] = {"fast": 100, "slsqp": 1000, "dls": 200}
 #: Default tolerances: fast = relative decrease of C; slsqp = SLSQP ftol (the authors' 1e-8);
 #: dls = joint step norm (rad).
-DEFAULT_TOL: dict[str, float] = {"fast": 1e-8, "slsqp": 1e-8, "dls": 1e-6}
+DEFAULT_TOL: dict[str, float] = {"fast": 1e-7, "slsqp": 1e-8, "dls": 1e-6}
 #: Levenberg-Marquardt: initial damping (relative to max diag(A^T A)) and the smallest
 #: factor it shrinks by after a good step.
 LM_LAMBDA0 = 1e-4
@@ -256,8 +256,9 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
     (this part matters here: the objectives conflict, so r does not vanish at the optimum
     and plain Gauss-Newton converges slowly). Each step minimises that model over the joint
     box (:func:`box_qp`) and is kept only if C decreases. Stops when an accepted step, or
-    the model's next step, decreases C by less than ``tol`` * C (default 1e-8), or when no
-    descent step is left on the box (first-order optimal).
+    the model's next step, decreases C by less than ``tol`` * C (default 1e-7), or when no
+    descent step is left on the box (first-order optimal). ``iterations`` counts the trial
+    points evaluated.
     """
     problem, q, lo, hi = _prepare(kin, q0, objectives, bounds)
     max_iter = DEFAULT_MAX_ITER["fast"] if max_iter is None else int(max_iter)
@@ -283,8 +284,12 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
             break
         B = H + S
         # guess of the active set: joints at a bound whose gradient points out of the box
-        fixed = ((q <= lo) & (g > 0.0)) | ((q >= hi) & (g < 0.0))
-        any_fixed = fixed.any()
+        at_lo = q <= lo
+        at_hi = q >= hi
+        any_fixed = False
+        if at_lo.any() or at_hi.any():
+            fixed = (at_lo & (g > 0.0)) | (at_hi & (g < 0.0))
+            any_fixed = bool(fixed.any())
         rhs = -g
         if any_fixed:
             rhs[fixed] = 0.0
@@ -304,7 +309,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
         q_new = q + dq
         exact = not ((q_new < lo).any() or (q_new > hi).any())
         if exact and any_fixed:  # KKT: the fixed joints' multipliers must push outward
-            mult = (M[fixed].dot(dq) + g[fixed]) * np.where(q[fixed] <= lo[fixed], 1.0, -1.0)
+            mult = (M[fixed].dot(dq) + g[fixed]) * np.where(at_lo[fixed], 1.0, -1.0)
             exact = bool(np.all(mult >= 0.0))
         if not exact:  # solve the model on the box exactly
             dq = box_qp(M, g, lo - q, hi - q, x_start=dq)
@@ -312,10 +317,10 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
             dq = q_new - q
         pred = -float(g.dot(dq)) - 0.5 * float(dq.dot(B.dot(dq)))
         if not pred > 0.0:  # no descent direction left on the box: first-order optimal
-            status, converged = "converged (no descent step)", True
+            status, converged, it = "converged (no descent step)", True, it - 1
             break
         if pred <= tol * cost and nu == 2.0:  # model step after an accepted one: done
-            status, converged = "converged (predicted decrease < tol)", True
+            status, converged, it = "converged (predicted decrease < tol)", True, it - 1
             break
         r_new, A_new = problem.residual_jacobian(q_new)
         cost_new = 0.5 * float(r_new.dot(r_new))
