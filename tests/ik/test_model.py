@@ -70,3 +70,15 @@ def test_frame_lookup_and_fk_input():
     T = kin.frame_pose(INITIAL_Q_RAD, "finger0_tip_center", relative_to="palm_lower")
     W = kin.fk(INITIAL_Q_RAD)
     np.testing.assert_allclose(T, np.linalg.inv(W["palm_lower"]) @ W["finger0_tip_center"])
+
+
+def test_ik_imports_neither_mujoco_nor_sim():
+    import subprocess
+    import sys
+
+    code = ("import sys, routing.ik, routing.ik.bench, routing.ik.tasks; "
+            "from routing.ik import RobotKinematics; RobotKinematics(); "
+            "bad = [m for m in sys.modules if m == 'mujoco' or m == 'sim' or m.startswith('sim.')]; "
+            "print(bad)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
