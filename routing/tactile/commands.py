@@ -112,19 +112,27 @@ def bench(seq_dir: Path, repeat: int = 3, params: TactileParams | None = None) -
     prm = params or TactileParams()
     frames = [seq.frame(i, shape=prm.image_shape) for i in range(len(seq))]
     times: list[float] = []
+    cpu: list[float] = []
+    iters: list[int] = []
     stages: dict[str, list[float]] = {}
     for _ in range(repeat):
         est = TactileEstimator(prm)
         for fr in frames:
+            c0 = time.thread_time()
             t0 = time.perf_counter()
             e = est.estimate(fr.depth0, fr.depth1, fr.pose_1_in_0, fr.markers0, fr.markers1)
             times.append((time.perf_counter() - t0) * 1e3)
+            cpu.append((time.thread_time() - c0) * 1e3)
+            if e.fit is not None:
+                iters.append(e.fit.n_iter)
             for k, v in e.stage_ms.items():
                 stages.setdefault(k, []).append(v)
     t = np.array(times)
     return {"sequence": str(seq_dir), "frame_pairs": len(frames), "repeat": repeat,
             "median_ms": float(np.median(t)), "p90_ms": float(np.percentile(t, 90)),
             "mean_ms": float(t.mean()), "max_ms": float(t.max()), "target_median_ms": SPEED_TARGET_MS,
+            "cpu_median_ms": float(np.median(cpu)),
+            "slsqp_iterations_mean": float(np.mean(iters)) if iters else 0.0,
             "meets_target": bool(np.median(t) <= SPEED_TARGET_MS),
             "stage_median_ms": {k: float(np.median(v)) for k, v in stages.items()}}
 
@@ -138,6 +146,8 @@ def bench_main(args: argparse.Namespace) -> int:
           f"median {r['median_ms']:.2f} ms, "
           f"p90 {r['p90_ms']:.2f} ms, max {r['max_ms']:.2f} ms per frame pair "
           f"(target <= {SPEED_TARGET_MS} ms median: {'met' if r['meets_target'] else 'NOT met'})")
+    print(f"  thread CPU time median {r['cpu_median_ms']:.2f} ms (insensitive to other processes' load); "
+          f"SLSQP iterations mean {r['slsqp_iterations_mean']:.1f}")
     print("  stage medians: " + ", ".join(f"{k} {v:.3f} ms" for k, v in r["stage_median_ms"].items()))
     if args.json:
         args.json.write_text(json.dumps(r, indent=2) + "\n")

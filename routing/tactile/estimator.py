@@ -130,8 +130,14 @@ def marker_shear_mm(markers_px: np.ndarray, markers_init_px: np.ndarray, mask: n
         raise TactileError(f"markers: {markers_px.shape} now vs {markers_init_px.shape} at rest; "
                            "expected the same (M, 2)")
     k = max(params.closing_size_px, 1)
-    dil = cv2.dilate(mask, np.ones((k, k), np.uint8))
     rows, cols = params.image_shape
+    x, y, w, h = cv2.boundingRect(mask)
+    if w == 0:
+        return np.zeros(2)
+    # dilate only around the contact (same result as dilating the whole mask)
+    y0, y1, x0, x1 = max(y - k, 0), min(y + h + k, rows), max(x - k, 0), min(x + w + k, cols)
+    dil = np.zeros_like(mask)
+    dil[y0:y1, x0:x1] = cv2.dilate(np.ascontiguousarray(mask[y0:y1, x0:x1]), np.ones((k, k), np.uint8))
     now = np.nan_to_num(markers_px, nan=-1.0, posinf=-1.0, neginf=-1.0)
     c = np.clip(now[:, 0], 0, cols - 1).astype(np.intp)
     r = np.clip(now[:, 1], 0, rows - 1).astype(np.intp)

@@ -14,6 +14,9 @@ import numpy as np
 from routing.errors import TactileError
 from routing.tactile.params import TactileParams
 
+_EYE3 = np.eye(3)
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+
 
 @lru_cache(maxsize=16)
 def _grid(shape: tuple[int, int], gel_size_m: tuple[float, float],
@@ -71,9 +74,9 @@ def check_pose(pose: np.ndarray, name: str = "pose_1_in_0") -> np.ndarray:
     if not np.all(np.isfinite(p)):
         raise TactileError(f"{name}: contains NaN or inf")
     r = p[:3, :3]
-    if not np.allclose(r @ r.T, np.eye(3), atol=1e-3) or np.linalg.det(r) < 0:
+    if float(np.abs(r @ r.T - _EYE3).max()) > 1e-3 or np.linalg.det(r) < 0:
         raise TactileError(f"{name}: the upper-left 3x3 block is not a rotation matrix")
-    if not np.allclose(p[3], [0.0, 0.0, 0.0, 1.0]):
+    if float(np.abs(p[3] - _LAST_ROW).max()) > 1e-9:
         raise TactileError(f"{name}: last row must be [0, 0, 0, 1], got {p[3].tolist()}")
     return p
 

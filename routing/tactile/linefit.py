@@ -42,6 +42,7 @@ class LineFit:
     success: bool
     message: str
     theta_mm: np.ndarray      # raw solution (mm units), for warm starts
+    precond: np.ndarray | None = None  # whitening matrix used (10, 10)
 
 
 def _cost_and_grad(theta: np.ndarray, pts_t: np.ndarray, n0: int, params: TactileParams,
@@ -147,13 +148,14 @@ def _preconditioner(theta: np.ndarray, pts_t: np.ndarray, n0: int, params: Tacti
 
 def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams,
              theta0_mm: np.ndarray | None = None, max_iter: int = 100,
-             precondition: bool = True, ftol: float = 1e-7) -> LineFit:
+             precondition: bool | np.ndarray = True, ftol: float = 1e-6) -> LineFit:
     """Solve eq. (3) by SLSQP with the analytic gradient.
 
     ``points0_m`` (N0, 3) and ``points1_m`` (N1, 3) are contact points in sensor 0's frame
     (sensor 1's already moved by the hand-FK pose); either may be empty but not both.
     ``theta0_mm`` warm-starts (e.g. the previous frame's ``theta_mm``). ``precondition``
-    solves in Gauss-Newton-whitened variables (same optimum, far fewer iterations).
+    solves in Gauss-Newton-whitened variables (same optimum, far fewer iterations); an
+    array passes the whitening matrix of a previous fit (``LineFit.precond``) to reuse.
     """
     p0 = np.asarray(points0_m, dtype=float).reshape(-1, 3) * 1e3
     p1 = np.asarray(points1_m, dtype=float).reshape(-1, 3) * 1e3
@@ -172,7 +174,9 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
     theta0 = np.clip(theta0, lo, hi)
     theta0[3] = mean_x
     pts_t = np.ascontiguousarray(pts.T)
-    if precondition:
+    if isinstance(precondition, np.ndarray):
+        m = precondition
+    elif precondition:
         m = _preconditioner(theta0, pts_t, n0, params)
     else:
         m = np.eye(N_THETA)
@@ -211,7 +215,7 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
         psi = -psi
     return LineFit(axis=psi, point=theta[3:6] * 1e-3, radius_m=float(theta[6]) * 1e-3,
                    delta_p_m=theta[7:10] * 1e-3, cost=float(res.fun), n_iter=int(res.nit),
-                   success=bool(res.success), message=str(res.message), theta_mm=theta)
+                   success=bool(res.success), message=str(res.message), theta_mm=theta, precond=m)
 
 
 def pca_line(points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

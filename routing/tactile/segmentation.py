@@ -22,6 +22,8 @@ import numpy as np
 from routing.tactile.params import TactileParams
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
+#: The EM stops when the contact threshold moves by less than this (depth units, 1 um).
+THRESHOLD_TOL_DEPTH = 0.01
 
 
 @dataclass(frozen=True)
@@ -41,7 +43,8 @@ class Gmm1d:
 
 
 def fit_gmm_1d(values: np.ndarray, init: Gmm1d | None = None, max_iter: int = 100,
-               tol: float = 1e-3, min_sigma: float = 1e-3, n_bins: int = 128) -> Gmm1d:
+               tol: float = 1e-3, min_sigma: float = 1e-3, n_bins: int = 128,
+               threshold_rule: tuple[float, float] | None = None) -> Gmm1d:
     """Fit a two-component Gaussian mixture to 1-D ``values`` by EM.
 
     The EM runs on a histogram of ``n_bins`` equal bins over the data range, weighted by
@@ -49,9 +52,10 @@ def fit_gmm_1d(values: np.ndarray, init: Gmm1d | None = None, max_iter: int = 10
     on real frames; the threshold moves by < 0.01 depth units) and an iteration costs
     O(bins) instead of O(samples). Without ``init`` the components start from Otsu's split
     of the histogram (the optimal 1-D 2-means partition). Stops when the mean
-    log-likelihood per sample improves by less than ``tol`` (1e-3: scikit-learn's default
-    criterion; the threshold is then within ~0.01 depth units of the converged one on
-    typical frames, a few tenths at worst, well below the 1-unit minimum margin). ``min_sigma`` (depth units)
+    log-likelihood per sample improves by less than ``tol``; with ``threshold_rule =
+    (k, margin)`` it stops instead when the contact threshold mu + max(k sigma, margin) of
+    the dominant component moves by less than ``tol`` depth units between iterations
+    (what the segmentation needs; 2 iterations on most real frames). ``min_sigma`` (depth units)
     keeps a component from collapsing onto one value.
     """
     x = np.asarray(values, dtype=np.float64).ravel()
@@ -76,6 +80,7 @@ def fit_gmm_1d(values: np.ndarray, init: Gmm1d | None = None, max_iter: int = 10
     prev = -np.inf
     ll = -np.inf
     it = 0
+    prev_thr = np.inf
     for it in range(1, max_iter + 1):  # noqa: B007 - it is reported
         diff = c - m[:, None]
         # the exponent is clipped at -300 so that far tails never produce subnormal floats,
@@ -90,7 +95,13 @@ def fit_gmm_1d(values: np.ndarray, init: Gmm1d | None = None, max_iter: int = 10
         m = (resp @ c) / nk
         diff = c - m[:, None]
         v = np.maximum(np.einsum("ij,ij->i", resp, diff * diff) / nk, var_floor)
-        if ll - prev < tol:
+        if threshold_rule is not None:
+            b = 0 if w[0] >= w[1] else 1
+            thr = m[b] + max(threshold_rule[0] * np.sqrt(v[b]), threshold_rule[1])
+            if abs(thr - prev_thr) < tol:
+                break
+            prev_thr = thr
+        elif ll - prev < tol:
             break
         prev = ll
     return Gmm1d(weights=w, means=m, sigmas=np.sqrt(v), n_iter=it, log_likelihood=ll)
@@ -127,7 +138,8 @@ def contact_threshold(depth: np.ndarray, params: TactileParams,
     """(threshold, plane depth, GMM) of a finite depth image, depth units."""
     s = params.gmm_stride_px
     sample = depth[::s, ::s]
-    gmm = fit_gmm_1d(sample, init=init)
+    gmm = fit_gmm_1d(sample, init=init, tol=THRESHOLD_TOL_DEPTH,
+                     threshold_rule=(params.sigma_factor, params.min_margin_depth))
     k = gmm.background
     mu, sigma = float(gmm.means[k]), float(gmm.sigmas[k])
     thr = mu + max(params.sigma_factor * sigma, params.min_margin_depth)
@@ -135,25 +147,51 @@ def contact_threshold(depth: np.ndarray, params: TactileParams,
 
 
 def clean_mask(raw: np.ndarray, params: TactileParams) -> np.ndarray:
-    """Remove small connected regions (8-connectivity), close, and clear the bottom band."""
-    mask = raw
+    """Remove small connected regions (8-connectivity), close, and clear the bottom band.
+
+    Works on the bounding box of the foreground padded by the closing size (pixels
+    farther away are zero before and after), which gives the same mask as processing the
+    whole image at a fraction of the cost.
+    """
+    x, y, w, h = cv2.boundingRect(raw)
+    if w == 0 or h == 0:
+        return np.zeros_like(raw)
+    k = params.closing_size_px
+    pad = k + 1
+    rows, cols = raw.shape
+    y0, y1 = max(y - pad, 0), min(y + h + pad, rows)
+    x0, x1 = max(x - pad, 0), min(x + w + pad, cols)
+    crop = np.ascontiguousarray(raw[y0:y1, x0:x1])
     min_area = params.min_region_area_px
     if min_area > 1:
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8, ltype=cv2.CV_16U)
+        _, labels, stats, _ = cv2.connectedComponentsWithStats(crop, connectivity=8, ltype=cv2.CV_16U)
         small = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] < min_area) + 1
-        if small.size:
-            mask = mask.copy()
-            for i in small:  # small regions have small bounding boxes: clear them in place
-                x, y, w, h = stats[i, :4]
-                sub = labels[y:y + h, x:x + w]
-                mask[y:y + h, x:x + w][sub == i] = 0
+        for i in small:  # small regions have small bounding boxes: clear them in place
+            bx, by, bw, bh = stats[i, :4]
+            sub = labels[by:by + bh, bx:bx + bw]
+            crop[by:by + bh, bx:bx + bw][sub == i] = 0
+    if k > 1:
+        crop = cv2.morphologyEx(crop, cv2.MORPH_CLOSE, np.ones((k, k), np.uint8))
+    mask = np.zeros_like(raw)
+    mask[y0:y1, x0:x1] = crop
+    band = params.bottom_band_px
+    if band > 0:
+        mask[-band:, :] = 0
+    return mask
+
+
+def _clean_mask_full(raw: np.ndarray, params: TactileParams) -> np.ndarray:
+    """Reference implementation of :func:`clean_mask` on the whole image (for tests)."""
+    mask = raw.copy()
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    for i in range(1, n):
+        if stats[i, cv2.CC_STAT_AREA] < params.min_region_area_px:
+            mask[labels == i] = 0
     k = params.closing_size_px
     if k > 1:
         mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((k, k), np.uint8))
-    band = params.bottom_band_px
-    if band > 0:
-        mask = mask.copy() if mask is raw else mask
-        mask[-band:, :] = 0
+    if params.bottom_band_px > 0:
+        mask[-params.bottom_band_px:, :] = 0
     return mask
 
 

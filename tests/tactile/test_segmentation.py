@@ -88,3 +88,21 @@ def test_bottom_band_is_cleared_when_configured():
     assert band == 50
     assert not seg.mask[-band:].any()
     assert seg.mask[: -band - 5, 150:170].all()
+
+
+def test_cropped_cleaning_equals_whole_image_cleaning_on_random_masks():
+    from routing.tactile.segmentation import _clean_mask_full
+
+    prm = TactileParams()
+    rng = np.random.default_rng(7)
+    for trial in range(20):
+        raw = np.zeros(prm.image_shape, np.uint8)
+        for _ in range(rng.integers(1, 8)):
+            r, c = rng.integers(0, 240), rng.integers(0, 320)
+            h, w = rng.integers(1, 60), rng.integers(1, 60)
+            raw[r:r + h, c:c + w] = 255
+        raw[rng.random(prm.image_shape) < 0.002] = 255  # speckle
+        if trial % 5 == 0:
+            raw[:, :3] = 255                            # touching the image border
+        assert np.array_equal(clean_mask(raw, prm), _clean_mask_full(raw, prm)), trial
+    assert not clean_mask(np.zeros(prm.image_shape, np.uint8), prm).any()
