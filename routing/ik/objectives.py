@@ -45,33 +45,37 @@ def check_vector(value: object, n: int, field: str) -> np.ndarray:
     v = _as_float_array(value, field)
     if v.shape != (n,):
         raise IKError(f"{field}: expected shape ({n},), got shape {v.shape}")
-    if not np.all(np.isfinite(v)):
+    if not np.isfinite(v).all():
         raise IKError(f"{field}: contains NaN or inf: {v.tolist()}")
     return v
 
 
 def check_weight(value: object, n: int, field: str) -> np.ndarray:
     """A diagonal weight: finite, >= 0, shape (n,) (for 6-D: pos xyz then rot xyz)."""
-    parts = "(pos x, y, z, rot x, y, z)" if n == 6 else "(x, y, z)"
     w = _as_float_array(value, field)
     if w.shape != (n,):
+        parts = "(pos x, y, z, rot x, y, z)" if n == 6 else "(x, y, z)"
         raise IKError(f"{field}: expected {n} diagonal weights {parts}, got shape {w.shape}")
-    if not np.all(np.isfinite(w)) or np.any(w < 0):
+    if not (np.isfinite(w).all() and (w >= 0.0).all()):
         raise IKError(f"{field}: weights must be finite and >= 0, got {w.tolist()}")
     return w
 
 
 def check_pose(value: object, field: str) -> np.ndarray:
-    """A 4x4 homogeneous transform with a proper rotation (orthonormal, det +1), finite."""
+    """A 4x4 homogeneous transform with a proper rotation (orthonormal to 1e-6, det +1)."""
     T = _as_float_array(value, field)
     if T.shape != (4, 4):
         raise IKError(f"{field}: expected a 4x4 homogeneous matrix, got shape {T.shape}")
-    if not np.all(np.isfinite(T)):
+    if not np.isfinite(T).all():
         raise IKError(f"{field}: contains NaN or inf")
-    if not np.allclose(T[3], (0.0, 0.0, 0.0, 1.0), atol=1e-9):
+    if T[3, 3] != 1.0 or T[3, :3].any():
         raise IKError(f"{field}: last row must be [0, 0, 0, 1], got {T[3].tolist()}")
     R = T[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+    RtR = R.T.dot(R)
+    RtR.flat[::4] -= 1.0
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if np.abs(RtR).max() > 1e-6 or det < 0.0:
         raise IKError(f"{field}: the 3x3 block is not a rotation matrix (orthonormal, det +1)")
     return T
 

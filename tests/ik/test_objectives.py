@@ -168,6 +168,13 @@ def test_non_rotation_target_rejected():
         HandPoseInWorld(T, np.ones(6))
     with pytest.raises(IKError, match=r"expected a 4x4 homogeneous matrix, got shape \(3, 3\)"):
         HandPoseInWorld(np.eye(3), np.ones(6))
+    mirror = np.diag([1.0, 1.0, -1.0, 1.0])  # orthonormal but det -1
+    with pytest.raises(IKError, match="not a rotation"):
+        HandPoseInWorld(mirror, np.ones(6))
+    bottom = np.eye(4)
+    bottom[3, 0] = 0.1
+    with pytest.raises(IKError, match=r"last row must be \[0, 0, 0, 1\]"):
+        HandPoseInWorld(bottom, np.ones(6))
 
 
 def test_target_setter_validates():
