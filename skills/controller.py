@@ -1,0 +1,379 @@
+"""The shared arm-hand controller of the skills: IK targets + grip force (eq. 2) + tactile.
+
+One :class:`ArmHandController` exists per backend (:func:`controller_for`); every skill of a
+tree uses the same one, so that the IK warm start, the commanded targets and the tactile
+estimator's warm start carry over from skill to skill.
+
+Per control cycle a skill builds IK objectives (e.g. :meth:`ArmHandController.v_objectives`),
+calls :meth:`ArmHandController.solve` (one warm-started "fast" IK solve, ~1 ms) and
+:meth:`ArmHandController.send`, which adds the grip-force offsets of eq. (2)
+(``q_d = q_t + kp^-1 J^T F``, routing.force) to the finger targets and commands arm and hand.
+
+Frames and names (docs/architecture.md): W world, H = ``palm_lower``; tip frames are the
+GelSight sensor frames (z = gel normal towards the other tip, y along the finger towards its
+base, x along the cable). The V (paper Sec. III-C): the tips' bottoms, the point
+:data:`V_POINT_IN_TIP` (12 mm below the sensor centre), are pressed together with
+``F_grip`` while the tips rotate by the gripping angle theta about their own x axes
+(``R_tip_in_H = R_adjust R_ref Rx(-theta)``, routing.ik.tasks).
+
+Only routing.backend / routing.ik / routing.force / routing.tactile are used: no MuJoCo, no
+simulation, no ground truth.
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from routing.backend import (
+    HAND_FRAME,
+    INDEX_TIP_FRAME,
+    THUMB_TIP_FRAME,
+    Backend,
+)
+from routing.errors import ConfigError
+from routing.force import grip_joint_targets
+from routing.ik import (
+    HandPoseInWorld,
+    Objective,
+    RelativeTipPositionInHand,
+    RobotKinematics,
+    TipPoseInHand,
+    TipPoseInWorld,
+    solve,
+)
+from routing.ik.tasks import INITIAL_Q_RAD, V_SHAPE_POINT_IN_TIP, rot_x, rot_z
+from routing.tactile import TactileEstimator
+
+#: Servo stiffness of the LEAP Hand position controller, N m/rad (robot README).
+HAND_KP_NM_PER_RAD = 2.12
+#: Bottom point of each tip used for the V (tip frame, m): 12 mm below the sensor centre.
+V_POINT_IN_TIP = np.asarray(V_SHAPE_POINT_IN_TIP, dtype=float)
+#: Point of each tip used for a parallel grasp (tip frame, m): the gel centre.
+CENTRE_IN_TIP = np.zeros(3)
+#: Weights of H's orientation in W (paper V-shape task: diag(0, 0, 0, 10, 10, 10)).
+W_HAND_ROT = np.array([0.0, 0.0, 0.0, 10.0, 10.0, 10.0])
+#: Weights of the index bottom's (or centre's) position in W (paper: diag(100, 100, 100, 0, 0, 0)).
+W_BOTTOM_W = np.array([100.0, 100.0, 100.0, 0.0, 0.0, 0.0])
+#: Weights of each tip's pose in H in the V (paper: diag(1, 0, 0, 0.1, 0.1, 0.01); small
+#: y/z position weights keep the V's bottom where it was put).
+W_TIP_V = np.array([1.0, 0.3, 0.3, 0.1, 0.1, 0.02])
+#: Weight of the relative position of the two bottoms (paper: 100).
+W_REL = np.array([100.0, 100.0, 100.0])
+#: Fingers' joint offsets larger than this (rad) from the IK target are not sent at once.
+MAX_HAND_STEP_RAD = 0.05
+
+
+def _rot(T: np.ndarray, R: np.ndarray) -> np.ndarray:
+    out = np.array(T, dtype=float)
+    out[:3, :3] = R
+    return out
+
+
+def pose_from(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """4x4 pose from rotation (3, 3) and position (3,) (m)."""
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = p
+    return T
+
+
+@dataclass(frozen=True)
+class TactileReading:
+    """The newest tactile estimate and when its frames were captured (backend time, s)."""
+
+    estimate: object
+    stamp_s: float
+    new: bool
+
+
+class ArmHandController:
+    """IK, eq. (2) grip force and tactile estimation on one backend (see the module doc).
+
+    ``q_target_rad`` (14,) is the last IK target (arm, index, thumb; without the force
+    offsets), ``f_grip_n`` the grip force currently applied, ``mode`` "v" (force at the tip
+    bottoms) or "parallel" (force at the gel centres).
+    """
+
+    def __init__(self, backend: Backend, kp_nm_per_rad: float = HAND_KP_NM_PER_RAD,
+                 method: str = "fast") -> None:
+        self.backend = backend
+        self.kin = RobotKinematics(backend.robot_model_path())
+        lim = backend.joint_limits()
+        if tuple(lim.names) != tuple(self.kin.joint_names):
+            raise ConfigError(f"controller: backend joints {lim.names} differ from the IK model's "
+                              f"{self.kin.joint_names}")
+        self.limits = lim
+        self.kp = float(kp_nm_per_rad)
+        self.tau_max = np.asarray(lim.torque_nm[6:], dtype=float)
+        self.method = method
+        self._perm = self.kin.from_model_q(np.arange(self.kin.nq)).astype(int)
+        self.bounds = (np.maximum(self.kin.lower_rad, lim.lower_rad),
+                       np.minimum(self.kin.upper_rad, lim.upper_rad))
+        self.q_target_rad = backend.robot_q()
+        self.f_grip_n = 0.0
+        self.mode = "v"
+        #: where the grip force acts in the V (tip frame, m)
+        self.v_force_point = V_POINT_IN_TIP.copy()
+        #: the held grasp, shared by the skills: H orientation in W, grip point in W (the
+        #: bottoms in "v", the gel centres' midpoint in "parallel"), gripping angle, gap,
+        #: R_adjust angles (rad)
+        self.hand_rot_w = np.eye(3)
+        self.grip_point_w: np.ndarray | None = None
+        self.theta_rad = 0.0
+        self.gap_m = 0.0
+        self.rx_rad = 0.0
+        self.rz_rad = 0.0
+        self.estimator = TactileEstimator()
+        self._last_stamp = -np.inf
+        self._last_estimate = None
+        self._last_estimate_stamp = -np.inf
+        #: true once any estimate reported good contact: the sensors work on this backend
+        self.tactile_seen_contact = False
+        # reference hand configuration (paper Sec. IV): the tips touching in parallel
+        ref = self.kin.fk(INITIAL_Q_RAD, (HAND_FRAME, INDEX_TIP_FRAME, THUMB_TIP_FRAME))
+        Th_inv = np.linalg.inv(ref[HAND_FRAME])
+        self.ref_tip_in_hand = {t: Th_inv @ ref[t] for t in (INDEX_TIP_FRAME, THUMB_TIP_FRAME)}
+        pi = self.ref_tip_in_hand[INDEX_TIP_FRAME]
+        pt = self.ref_tip_in_hand[THUMB_TIP_FRAME]
+        #: midpoint of the two bottoms in H at the reference configuration (m)
+        self.ref_bottom_in_hand = 0.5 * ((pi[:3, :3] @ V_POINT_IN_TIP + pi[:3, 3])
+                                         + (pt[:3, :3] @ V_POINT_IN_TIP + pt[:3, 3]))
+        #: midpoint of the two gel centres in H at the reference configuration (m)
+        self.ref_centre_in_hand = 0.5 * (pi[:3, 3] + pt[:3, 3])
+        #: unit grip direction in H (index -> thumb): the index gel normal at the reference
+        self.grip_axis_in_hand = pi[:3, 2] / np.linalg.norm(pi[:3, 2])
+
+    # ------------------------------------------------------------------ kinematics
+    def measured_q(self) -> np.ndarray:
+        """The 14 measured joints (arm, index, thumb), rad."""
+        return self.backend.robot_q()
+
+    def fk(self, q_rad: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """World poses (4x4) of H and both tip frames at ``q_rad`` (default: measured)."""
+        return self.kin.fk(self.measured_q() if q_rad is None else q_rad)
+
+    def hand_pose_w(self, q_rad: np.ndarray | None = None) -> np.ndarray:
+        """Pose of H in W (4x4) at ``q_rad`` (default: the measured joints)."""
+        return self.fk(q_rad)[HAND_FRAME]
+
+    def tip_in_hand(self, q_rad: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Poses (4x4) of both tips in H at ``q_rad`` (default: measured)."""
+        poses = self.fk(q_rad)
+        Th_inv = np.linalg.inv(poses[HAND_FRAME])
+        return {t: Th_inv @ poses[t] for t in (INDEX_TIP_FRAME, THUMB_TIP_FRAME)}
+
+    def grip_angle_rad(self, q_rad: np.ndarray | None = None) -> float:
+        """Gripping angle (rad): mean rotation of the tips about their own x axes from the
+        reference configuration, + = tops open (the Rx(-theta) convention)."""
+        tips = self.tip_in_hand(q_rad)
+        out = []
+        for t, T in tips.items():
+            D = self.ref_tip_in_hand[t][:3, :3].T @ T[:3, :3]
+            out.append(-np.arctan2(D[2, 1], D[1, 1]))
+        return float(np.mean(out))
+
+    def bottoms_gap_m(self, q_rad: np.ndarray | None = None) -> float:
+        """Distance between the two tips' bottom points (m)."""
+        poses = self.fk(q_rad)
+        a = poses[INDEX_TIP_FRAME][:3, :3] @ V_POINT_IN_TIP + poses[INDEX_TIP_FRAME][:3, 3]
+        b = poses[THUMB_TIP_FRAME][:3, :3] @ V_POINT_IN_TIP + poses[THUMB_TIP_FRAME][:3, 3]
+        return float(np.linalg.norm(a - b))
+
+    # ------------------------------------------------------------------ objectives
+    def tip_rotation_in_hand(self, tip: str, theta_rad: float, r_adjust: np.ndarray) -> np.ndarray:
+        """Target rotation of ``tip`` in H: R_adjust R_ref Rx(-theta)."""
+        return r_adjust @ self.ref_tip_in_hand[tip][:3, :3] @ rot_x(-theta_rad)
+
+    @staticmethod
+    def adjust_rotation(rx_rad: float = 0.0, rz_rad: float = 0.0) -> np.ndarray:
+        """R_adjust: rotation about H's X by ``rx_rad`` then H's Z by ``rz_rad``."""
+        return rot_z(rz_rad) @ rot_x(rx_rad)
+
+    def v_objectives(self, bottom_w: np.ndarray, hand_rot_w: np.ndarray, theta_rad: float,
+                     rx_rad: float = 0.0, rz_rad: float = 0.0) -> list[Objective]:
+        """IK objectives of the V (as the paper's V-shape task): the tips' bottoms together
+        at ``bottom_w`` (W, m), H's orientation ``hand_rot_w`` (3x3, W), each tip rotated in H
+        to R_adjust(rx, rz) R_ref Rx(-theta); the arm moves to hold the bottom in place."""
+        Ra = self.adjust_rotation(rx_rad, rz_rad)
+        T_b = pose_from(np.eye(3), np.asarray(bottom_w, dtype=float))
+        objs: list[Objective] = [
+            HandPoseInWorld(pose_from(hand_rot_w, np.zeros(3)), W_HAND_ROT),
+            TipPoseInWorld(INDEX_TIP_FRAME, T_b, W_BOTTOM_W, point_in_tip=V_POINT_IN_TIP),
+        ]
+        for tip in (INDEX_TIP_FRAME, THUMB_TIP_FRAME):
+            R = self.tip_rotation_in_hand(tip, theta_rad, Ra)
+            objs.append(TipPoseInHand(tip, pose_from(R, self.ref_bottom_in_hand), W_TIP_V,
+                                      point_in_tip=V_POINT_IN_TIP))
+        objs.append(RelativeTipPositionInHand(np.zeros(3), W_REL,
+                                              points=(V_POINT_IN_TIP, V_POINT_IN_TIP)))
+        return objs
+
+    def parallel_objectives(self, centre_w: np.ndarray, hand_rot_w: np.ndarray, gap_m: float,
+                            rx_rad: float = 0.0, rz_rad: float = 0.0) -> list[Objective]:
+        """IK objectives of a parallel grasp: the gel centres ``gap_m`` apart along the grip
+        axis, their midpoint at ``centre_w`` (W, m), H's orientation ``hand_rot_w``, tips at
+        R_adjust(rx, rz) times the reference orientation in H."""
+        u_w = np.asarray(hand_rot_w) @ self.grip_axis_in_hand
+        u_h = self.grip_axis_in_hand
+        Ra = self.adjust_rotation(rx_rad, rz_rad)
+        T_i = pose_from(np.eye(3), np.asarray(centre_w, dtype=float) - 0.5 * gap_m * u_w)
+        objs: list[Objective] = [
+            HandPoseInWorld(pose_from(hand_rot_w, np.zeros(3)), W_HAND_ROT),
+            TipPoseInWorld(INDEX_TIP_FRAME, T_i, W_BOTTOM_W),
+        ]
+        for tip, sign in ((INDEX_TIP_FRAME, -1.0), (THUMB_TIP_FRAME, 1.0)):
+            R = Ra @ self.ref_tip_in_hand[tip][:3, :3]
+            objs.append(TipPoseInHand(tip, pose_from(R, self.ref_centre_in_hand
+                                                     + sign * 0.5 * gap_m * u_h), W_TIP_V))
+        objs.append(RelativeTipPositionInHand(-gap_m * u_h, W_REL))
+        return objs
+
+    def solve(self, objectives: list[Objective], q0: np.ndarray | None = None,
+              max_iter: int | None = None) -> np.ndarray:
+        """One IK solve warm-started from ``q0`` (default: the last target); returns q (14,)."""
+        q0 = self.q_target_rad if q0 is None else q0
+        res = solve(self.kin, q0, objectives, method=self.method, bounds=self.bounds,
+                    max_iter=max_iter)
+        return res.q_rad
+
+    # ------------------------------------------------------------------ commands
+    def send(self, q_target_rad: np.ndarray, f_grip_n: float | None = None,
+             mode: str | None = None) -> None:
+        """Command arm and hand: arm = ``q_target_rad[:6]``; fingers = eq. (2) with the grip
+        force ``f_grip_n`` (N, default: keep) at the bottoms ("v") or gel centres
+        ("parallel"), pushing the index along its gel normal and the thumb against it."""
+        q_t = np.asarray(q_target_rad, dtype=float).copy()
+        if f_grip_n is not None:
+            if not np.isfinite(f_grip_n) or f_grip_n < 0:
+                raise ConfigError(f"controller: f_grip_n must be >= 0 N, got {f_grip_n}")
+            self.f_grip_n = float(f_grip_n)
+        if mode is not None:
+            if mode not in ("v", "parallel"):
+                raise ConfigError(f"controller: unknown grip mode {mode!r}; valid: parallel, v")
+            self.mode = mode
+        self.q_target_rad = q_t
+        q_hand = self.grip_targets(q_t)
+        self.backend.command_arm(q_t[:6])
+        self.backend.command_hand(q_hand)
+
+    def grip_targets(self, q_t: np.ndarray) -> np.ndarray:
+        """Finger joint targets (8,) of eq. (2) for the IK target ``q_t`` (14,)."""
+        if self.f_grip_n <= 0.0:
+            return np.clip(q_t[6:], self.limits.lower_rad[6:], self.limits.upper_rad[6:])
+        point = self.v_force_point if self.mode == "v" else CENTRE_IN_TIP
+        state = self.kin.state(self.kin.to_model_q(q_t), jacobians=True)
+        cols_i = self._perm[6:10]
+        cols_t = self._perm[10:14]
+        ji = state.point_jacobian(INDEX_TIP_FRAME, point)[:, cols_i]
+        jt = state.point_jacobian(THUMB_TIP_FRAME, point)[:, cols_t]
+        pi = state.point(INDEX_TIP_FRAME, point)
+        pt = state.point(THUMB_TIP_FRAME, point)
+        direction = state.pose(INDEX_TIP_FRAME)[:3, 2].copy()
+        cmd = grip_joint_targets(q_t[6:10], q_t[10:14], ji, jt, pi, pt, self.f_grip_n, self.kp,
+                                 self.tau_max, self.limits.lower_rad[6:], self.limits.upper_rad[6:],
+                                 grip_direction=direction)
+        return np.concatenate([cmd.q_index_rad, cmd.q_thumb_rad])
+
+    def command_v(self, bottom_w: np.ndarray, theta_rad: float, f_grip_n: float | None = None,
+                  rx_rad: float | None = None, rz_rad: float | None = None) -> None:
+        """Hold the V: bottoms at ``bottom_w`` (W, m), gripping angle ``theta_rad``, grip
+        force ``f_grip_n`` (N, default: keep), R_adjust angles (rad, default: keep)."""
+        self.rx_rad = self.rx_rad if rx_rad is None else float(rx_rad)
+        self.rz_rad = self.rz_rad if rz_rad is None else float(rz_rad)
+        self.grip_point_w = np.asarray(bottom_w, dtype=float).copy()
+        self.theta_rad = float(theta_rad)
+        q = self.solve(self.v_objectives(self.grip_point_w, self.hand_rot_w, self.theta_rad,
+                                         self.rx_rad, self.rz_rad))
+        self.send(q, f_grip_n, "v")
+
+    def command_parallel(self, centre_w: np.ndarray, gap_m: float, f_grip_n: float | None = None,
+                         rx_rad: float | None = None, rz_rad: float | None = None) -> None:
+        """Hold a parallel grasp: gel centres ``gap_m`` apart around ``centre_w`` (W, m)."""
+        self.rx_rad = self.rx_rad if rx_rad is None else float(rx_rad)
+        self.rz_rad = self.rz_rad if rz_rad is None else float(rz_rad)
+        self.grip_point_w = np.asarray(centre_w, dtype=float).copy()
+        self.gap_m = float(gap_m)
+        q = self.solve(self.parallel_objectives(self.grip_point_w, self.hand_rot_w, self.gap_m,
+                                                self.rx_rad, self.rz_rad))
+        self.send(q, f_grip_n, "parallel")
+
+    def hold(self) -> None:
+        """Re-send the held grasp (or the last target when nothing is held)."""
+        if self.grip_point_w is None:
+            self.send(self.q_target_rad)
+        elif self.mode == "v":
+            self.command_v(self.grip_point_w, self.theta_rad)
+        else:
+            self.command_parallel(self.grip_point_w, self.gap_m)
+
+    def centre_w(self, q_rad: np.ndarray | None = None) -> np.ndarray:
+        """Midpoint of the two gel centres in W (m) at ``q_rad`` (default: measured)."""
+        p = self.fk(q_rad)
+        return 0.5 * (p[INDEX_TIP_FRAME][:3, 3] + p[THUMB_TIP_FRAME][:3, 3])
+
+    def bottom_w(self, q_rad: np.ndarray | None = None) -> np.ndarray:
+        """Midpoint of the two tips' bottom points in W (m) at ``q_rad`` (default: measured)."""
+        p = self.fk(q_rad)
+        a = p[INDEX_TIP_FRAME][:3, :3] @ V_POINT_IN_TIP + p[INDEX_TIP_FRAME][:3, 3]
+        b = p[THUMB_TIP_FRAME][:3, :3] @ V_POINT_IN_TIP + p[THUMB_TIP_FRAME][:3, 3]
+        return 0.5 * (a + b)
+
+    def gel_gap_m(self, q_rad: np.ndarray | None = None) -> float:
+        """Distance between the two gel centres (m) at ``q_rad`` (default: measured)."""
+        p = self.fk(q_rad)
+        return float(np.linalg.norm(p[INDEX_TIP_FRAME][:3, 3] - p[THUMB_TIP_FRAME][:3, 3]))
+
+    def up_w(self) -> np.ndarray:
+        """Unit vector from the tips' bottoms towards their tops in W (tip y, measured)."""
+        p = self.fk()
+        y = p[INDEX_TIP_FRAME][:3, 1] + p[THUMB_TIP_FRAME][:3, 1]
+        return y / np.linalg.norm(y)
+
+    def point_in_sensor0_to_w(self, p_s0: np.ndarray) -> np.ndarray:
+        """A point given in sensor 0's frame (m) in W, with the measured joints."""
+        T = self.fk()[INDEX_TIP_FRAME]
+        return T[:3, :3] @ np.asarray(p_s0, dtype=float) + T[:3, 3]
+
+    # ------------------------------------------------------------------ tactile
+    def tactile(self, run_estimator: bool = True) -> TactileReading | None:
+        """Estimate from the newest tactile frame pair if it is new (by stamp); else the
+        previous estimate with ``new=False``; None before any estimate. ``pose_1_in_0``
+        comes from FK of the measured hand joints."""
+        f0, f1 = self.backend.tactile()
+        stamp = float(min(f0.stamp_s, f1.stamp_s))
+        if stamp > self._last_stamp and run_estimator:
+            self._last_stamp = stamp
+            poses = self.fk()
+            pose_1_in_0 = np.linalg.inv(poses[INDEX_TIP_FRAME]) @ poses[THUMB_TIP_FRAME]
+            m0 = None if f0.marker_px is None or f0.marker_init_px is None else (
+                f0.marker_px, f0.marker_init_px)
+            m1 = None if f1.marker_px is None or f1.marker_init_px is None else (
+                f1.marker_px, f1.marker_init_px)
+            self._last_estimate = self.estimator.estimate(f0.depth, f1.depth, pose_1_in_0, m0, m1)
+            self._last_estimate_stamp = stamp
+            if self._last_estimate.good_contact:
+                self.tactile_seen_contact = True
+            return TactileReading(self._last_estimate, stamp, True)
+        if self._last_estimate is None:
+            return None
+        return TactileReading(self._last_estimate, self._last_estimate_stamp, False)
+
+    def reset_tactile(self) -> None:
+        """Forget the estimator's warm start (after releasing the cable)."""
+        self.estimator.reset()
+        self._last_estimate = None
+
+
+_CONTROLLERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def controller_for(backend: Backend) -> ArmHandController:
+    """The one controller of ``backend`` (created on first use)."""
+    ctl = _CONTROLLERS.get(backend)
+    if ctl is None:
+        ctl = ArmHandController(backend)
+        _CONTROLLERS[backend] = ctl
+    return ctl

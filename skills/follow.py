@@ -1,0 +1,221 @@
+"""Following skills: FollowWhileHolding (the V slides along a held cable) and ShapeFollow.
+
+FollowWhileHolding (paper Sec. III-C): the arm moves the V's bottom point along a direction
+at a constant speed while the fingers keep the V with the constant grip force. With tactile
+feedback (good contact estimates from the sensors):
+
+- gripping angle: theta += rate dt when the marker shear exceeds ``shear_threshold_mm``,
+  theta -= rate dt when the contact is not good enough for sensing; theta in [15, 50] deg;
+- P control of the fingertips' rotation about H's X (in-plane cable angle, estimate rz) and
+  H's Z (out-of-plane angle, estimate ry): R_adjust follows the estimated in-hand pose;
+- the cable is lost after ``lost_timeout_s`` without good contact: FAILURE with a reason.
+
+Without tactile feedback (``tactile: false`` or sensors that never report contact) the V
+keeps its angle and R_adjust, open loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from py_trees.common import Status
+
+from routing.backend import INDEX_TIP_FRAME
+from routing.tree.registry import Param, Port, SkillSpec, register_skill
+from skills.base import ControlledSkill, unit
+
+_TH_MIN = np.deg2rad(15.0)
+_TH_MAX = np.deg2rad(50.0)
+
+
+def _tactile_step(skill, dt: float) -> None:
+    """Shared tactile feedback of the following skills (see the module docstring)."""
+    prm, ctl = skill.params, skill.ctl
+    r = ctl.tactile()
+    if r is None:
+        return
+    est = r.estimate
+    now = skill.backend.time_s()
+    if est.good_contact:
+        skill.t_good = now
+        # P control of R_adjust towards the in-hand pose: rz (in-plane, about sensor 0's z,
+        # which is -X of H) and ry (out-of-plane, about sensor 0's y, which is +Z of H)
+        ctl.rx_rad = float(np.clip(ctl.rx_rad - prm["kp_rx_1_s"] * float(est.pose[5]) * dt,
+                                   -0.6, 0.6))
+        ctl.rz_rad = float(np.clip(ctl.rz_rad + prm["kp_rz_1_s"] * float(est.pose[4]) * dt,
+                                   -0.6, 0.6))
+        shear = [np.linalg.norm(s) for s in est.shear_mm if s is not None]
+        if shear and max(shear) > prm["shear_threshold_mm"]:
+            skill.theta = min(_TH_MAX, skill.theta + np.deg2rad(prm["theta_rate_deg_s"]) * dt)
+    elif ctl.tactile_seen_contact:
+        skill.theta = max(_TH_MIN, skill.theta - np.deg2rad(prm["theta_rate_deg_s"]) * dt)
+
+
+_FEEDBACK_PARAMS = (
+    Param("tactile", "bool", default=True, doc="use the tactile feedback (off: open loop)"),
+    Param("shear_threshold_mm", "float", unit="mm", default=0.3, min=0.0, max=5.0,
+          doc="marker shear above which the gripping angle opens"),
+    Param("theta_rate_deg_s", "float", unit="deg/s", default=10.0, min=0.0, max=100.0,
+          doc="rate of gripping-angle changes"),
+    Param("kp_rx_1_s", "float", unit="Hz", default=2.0, min=0.0, max=50.0,
+          doc="P gain of the rotation about H's X (in-plane angle)"),
+    Param("kp_rz_1_s", "float", unit="Hz", default=2.0, min=0.0, max=50.0,
+          doc="P gain of the rotation about H's Z (out-of-plane angle)"),
+    Param("lost_timeout_s", "float", unit="s", default=2.0, min=0.04, max=10.0,
+          doc="FAILURE after this long without good contact (tactile on, sensors working)"),
+)
+
+
+@register_skill
+class FollowWhileHolding(ControlledSkill):
+    """Slide the V along the held cable: the arm moves, the fingers keep the V and F_grip."""
+
+    SPEC = SkillSpec(
+        name="FollowWhileHolding",
+        doc="Move the V's bottom along a direction at a constant speed with the fingers in V "
+            "and constant F_grip; tactile feedback adapts the gripping angle and the tips' "
+            "rotation about H's X and Z; stops after distance_m or at target_m; fails when "
+            "the cable is lost.",
+        params=(
+            Param("direction", "vector", length=3, default=[0.0, 1.0, 0.0],
+                  doc="following direction in W (normalised)"),
+            Param("speed_m_s", "float", unit="m/s", default=0.025, min=0.025, max=0.10,
+                  doc="speed of the hand"),
+            Param("distance_m", "float", unit="m", default=0.5, min=0.0, max=2.0,
+                  doc="distance to move (ignored when target_m is given)"),
+            Param("target_m", "vector", unit="m", length=3, default=[0.0, 0.0, 0.0],
+                  doc="stop position of the V's bottom in W; [0, 0, 0] = use distance_m"),
+            Param("f_grip_n", "float", unit="N", default=1.0, min=0.1, max=3.0,
+                  doc="constant grip force at the V's bottom"),
+            Param("theta_deg", "float", unit="deg", default=0.0, min=0.0, max=50.0,
+                  doc="gripping angle; 0 = keep the current one (from ParallelToV)"),
+            *_FEEDBACK_PARAMS,
+        ),
+        inputs=(Port("direction_in", "vector", required=False,
+                     doc="following direction in W (overrides the parameter)"),),
+        outputs=(Port("followed_m", "float", unit="m", doc="distance moved by the hand"),
+                 Port("theta_out_deg", "float", unit="deg", doc="gripping angle at the end")),
+    )
+
+    def start(self) -> None:
+        prm, ctl = self.params, self.ctl
+        d = self.optional_input("direction_in")
+        self.dir = unit(d if d is not None else prm["direction"], f"{self.name}.direction")
+        self.p0 = ctl.grip_point_w.copy() if (ctl.grip_point_w is not None and ctl.mode == "v") \
+            else ctl.bottom_w()
+        target = np.asarray(prm["target_m"], dtype=float)
+        if np.any(target != 0.0):
+            delta = target - self.p0
+            self.distance = float(max(0.0, delta @ self.dir))
+        else:
+            self.distance = prm["distance_m"]
+        self.theta = np.deg2rad(prm["theta_deg"]) if prm["theta_deg"] > 0 else \
+            float(np.clip(ctl.theta_rad, _TH_MIN, _TH_MAX))
+        self.t_good = self.backend.time_s()
+        self.t_last = self.backend.time_s()
+        self.s = 0.0
+
+    def update(self) -> Status:
+        prm, ctl = self.params, self.ctl
+        now = self.backend.time_s()
+        dt = now - self.t_last
+        self.t_last = now
+        if prm["tactile"]:
+            _tactile_step(self, dt)
+            if ctl.tactile_seen_contact and now - self.t_good > prm["lost_timeout_s"]:
+                self.feedback_message = (f"cable lost: no good tactile contact for "
+                                         f"{now - self.t_good:.2f} s after {self.s:.3f} m")
+                self._set_output("followed_m", self.s)
+                return Status.FAILURE
+        self.s = min(self.distance, self.s + prm["speed_m_s"] * self.backend.control_period_s)
+        ctl.command_v(self.p0 + self.s * self.dir, self.theta, prm["f_grip_n"])
+        self._set_output("followed_m", self.s)
+        self._set_output("theta_out_deg", float(np.rad2deg(self.theta)))
+        self.feedback_message = f"{self.s:.3f} / {self.distance:.3f} m"
+        if self.s >= self.distance:
+            return Status.SUCCESS
+        return Status.RUNNING
+
+
+@register_skill
+class ShapeFollow(ControlledSkill):
+    """Move along a cable whose two ends are fixed, steered by the in-hand pose estimate."""
+
+    SPEC = SkillSpec(
+        name="ShapeFollow",
+        doc="With both cable ends fixed, slide the lightly closed fingers along the cable: "
+            "each step moves along the estimated cable axis (in W) and re-centres the "
+            "fingers on the estimated cable point, rotating the tips about the axis "
+            "normal (global-rotation IK); succeeds within end_tolerance_m of end_m.",
+        params=(
+            Param("end_m", "vector", unit="m", length=3, doc="other fixed end in W"),
+            Param("end_tolerance_m", "float", unit="m", default=0.03, min=0.005, max=0.2,
+                  doc="success distance from end_m"),
+            Param("speed_m_s", "float", unit="m/s", default=0.02, min=0.005, max=0.10,
+                  doc="speed along the cable"),
+            Param("gap_m", "float", unit="m", default=0.004, min=0.0, max=0.03,
+                  doc="gel gap (about the cable diameter)"),
+            Param("f_grip_n", "float", unit="N", default=0.3, min=0.0, max=3.0,
+                  doc="light grip force"),
+            Param("kp_centre_1_s", "float", unit="Hz", default=3.0, min=0.0, max=50.0,
+                  doc="P gain re-centring the fingers on the cable"),
+            Param("kp_yaw_1_s", "float", unit="Hz", default=2.0, min=0.0, max=50.0,
+                  doc="P gain turning the hand to the cable direction"),
+            Param("lost_timeout_s", "float", unit="s", default=0.5, min=0.04, max=10.0,
+                  doc="FAILURE after this long without good contact"),
+            Param("max_time_s", "float", unit="s", default=120.0, min=1.0, max=3600.0,
+                  doc="FAILURE after this long"),
+        ),
+        outputs=(Port("followed_m", "float", unit="m", doc="path length moved"),),
+    )
+
+    def start(self) -> None:
+        ctl = self.ctl
+        self.centre = ctl.centre_w()
+        self.yaw = 0.0
+        self.t_good = self.backend.time_s()
+        self.t_last = self.backend.time_s()
+        self.s = 0.0
+        self.end = np.asarray(self.params["end_m"], dtype=float)
+
+    def update(self) -> Status:
+        prm, ctl = self.params, self.ctl
+        now = self.backend.time_s()
+        dt = now - self.t_last
+        self.t_last = now
+        r = ctl.tactile()
+        to_end = self.end - self.centre
+        if np.linalg.norm(to_end[:2]) <= prm["end_tolerance_m"]:
+            self._set_output("followed_m", self.s)
+            return Status.SUCCESS
+        if self.elapsed_s() > prm["max_time_s"]:
+            self.feedback_message = "time limit"
+            return Status.FAILURE
+        axis_w = None
+        if r is not None and r.estimate.good_contact:
+            self.t_good = now
+            T0 = ctl.fk()[INDEX_TIP_FRAME]
+            axis_w = T0[:3, :3] @ np.asarray(r.estimate.axis, dtype=float)
+            p_w = T0[:3, :3] @ np.asarray(r.estimate.point, dtype=float) + T0[:3, 3]
+            err = p_w - ctl.centre_w()
+            err -= (err @ axis_w) * axis_w
+            self.centre = self.centre + prm["kp_centre_1_s"] * dt * err
+        elif now - self.t_good > prm["lost_timeout_s"]:
+            self.feedback_message = "cable lost (no good tactile contact)"
+            self._set_output("followed_m", self.s)
+            return Status.FAILURE
+        if axis_w is None:
+            axis_w = unit(to_end, "ShapeFollow direction")
+        if axis_w @ to_end < 0:
+            axis_w = -axis_w
+        step = prm["speed_m_s"] * self.backend.control_period_s
+        self.centre = self.centre + step * axis_w
+        self.s += step
+        # turn the hand about W's z so that the pads' x axes follow the cable (the pads' x
+        # is along W's y at yaw 0)
+        yaw_goal = float(np.arctan2(-axis_w[0], axis_w[1]))
+        self.yaw += float(np.clip(yaw_goal - self.yaw, -1, 1)) * prm["kp_yaw_1_s"] * dt
+        c, s_ = np.cos(self.yaw), np.sin(self.yaw)
+        ctl.hand_rot_w = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+        ctl.command_parallel(self.centre, prm["gap_m"], prm["f_grip_n"])
+        self._set_output("followed_m", self.s)
+        return Status.RUNNING

@@ -1,0 +1,231 @@
+"""Grasping skills: RobustGrasp (parallel), ParallelToV (open the V), VToParallel (rigid grasp).
+
+Contact is judged from the tactile estimate when the sensors deliver good contact; when they
+never do (e.g. the simulation's placeholder sensors), from proprioception: the measured gap
+between the gel centres after closing with the grip force (FK of the measured finger
+joints) is between ``min_gap_m`` and ``max_gap_m``, i.e. something holds the fingers apart.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from py_trees.common import Status
+
+from routing.tree.registry import Param, Port, SkillSpec, register_skill
+from skills.base import ControlledSkill, Line
+from skills.controller import V_POINT_IN_TIP
+
+
+def both_good(ctl) -> bool | None:
+    """True/False from the newest tactile estimate; None when there is no estimate yet."""
+    r = ctl.tactile()
+    return None if r is None else bool(r.estimate.good_contact)
+
+
+@register_skill
+class RobustGrasp(ControlledSkill):
+    """Grasp the cable near a point under a few cm of position uncertainty."""
+
+    SPEC = SkillSpec(
+        name="RobustGrasp",
+        doc="Move the open parallel fingers above a guessed cable point, descend so the cable "
+            "is between the gels, close with the grip force until contact (tactile: both pads "
+            "good; else proprioceptive gap), re-centre the hand on the cable.",
+        params=(
+            Param("point_m", "vector", unit="m", length=3, default=[0.40, -0.41, 0.05],
+                  doc="guessed cable point in W (the gel centres are brought there)"),
+            Param("open_gap_m", "float", unit="m", default=0.035, min=0.01, max=0.06,
+                  doc="gap between the gel centres while approaching"),
+            Param("approach_height_m", "float", unit="m", default=0.06, min=0.0, max=0.3,
+                  doc="start of the descent above the point"),
+            Param("move_speed_m_s", "float", unit="m/s", default=0.2, min=0.01, max=0.5,
+                  doc="speed to the approach point"),
+            Param("descend_speed_m_s", "float", unit="m/s", default=0.05, min=0.005, max=0.2,
+                  doc="descent speed"),
+            Param("close_speed_m_s", "float", unit="m/s", default=0.03, min=0.002, max=0.2,
+                  doc="closing speed of the gap"),
+            Param("f_grip_n", "float", unit="N", default=1.0, min=0.1, max=3.0,
+                  doc="grip force while closing and holding"),
+            Param("min_gap_m", "float", unit="m", default=0.0015, min=0.0, max=0.03,
+                  doc="proprioceptive contact: smallest gap that means a cable is held"),
+            Param("max_gap_m", "float", unit="m", default=0.012, min=0.001, max=0.05,
+                  doc="proprioceptive contact: largest gap that means the fingers closed on it"),
+            Param("settle_s", "float", unit="s", default=0.4, min=0.0, max=5.0,
+                  doc="wait after closing before judging contact"),
+        ),
+        inputs=(Port("point", "vector", unit="m", required=False,
+                     doc="guessed cable point in W (overrides point_m)"),),
+        outputs=(Port("grasp_point", "vector", unit="m", doc="re-centred grasp point in W"),
+                 Port("gap_m", "float", unit="m", doc="gel gap after closing")),
+    )
+
+    def start(self) -> None:
+        p = self.optional_input("point")
+        self.point = np.asarray(p if p is not None else self.params["point_m"], dtype=float)
+        self.ctl.hand_rot_w = np.eye(3)
+        up = np.array([0.0, 0.0, self.params["approach_height_m"]])
+        c0 = self.ctl.centre_w(self.ctl.q_target_rad)
+        self.phase = "move"
+        self.path = Line(c0, self.point + up, self.params["move_speed_m_s"])
+        self.t_phase = self.backend.time_s()
+
+    def _next(self, phase: str) -> None:
+        self.phase = phase
+        self.t_phase = self.backend.time_s()
+
+    def update(self) -> Status:
+        prm, ctl = self.params, self.ctl
+        t = self.backend.time_s() - self.t_phase
+        if self.phase == "move":
+            ctl.command_parallel(self.path.at(t + self.backend.control_period_s),
+                                 prm["open_gap_m"], 0.0)
+            if self.path.done(t) and t > self.path.duration_s + 0.2:
+                self.path = Line(self.path.goal, self.point, prm["descend_speed_m_s"])
+                self._next("descend")
+        elif self.phase == "descend":
+            ctl.command_parallel(self.path.at(t + self.backend.control_period_s), prm["open_gap_m"])
+            if self.path.done(t) and t > self.path.duration_s + 0.1:
+                self._next("close")
+        elif self.phase == "close":
+            gap = max(0.0, prm["open_gap_m"] - prm["close_speed_m_s"] * t)
+            ctl.command_parallel(self.point, gap, prm["f_grip_n"])
+            ctl.tactile()
+            if gap <= 0.0 and t > prm["open_gap_m"] / prm["close_speed_m_s"] + prm["settle_s"]:
+                return self._judge()
+        self.feedback_message = self.phase
+        return Status.RUNNING
+
+    def _judge(self) -> Status:
+        prm, ctl = self.params, self.ctl
+        gap = ctl.gel_gap_m()
+        tactile = both_good(ctl)
+        if tactile is False and ctl.tactile_seen_contact:
+            self.feedback_message = "tactile: no good contact on both pads after closing"
+            return Status.FAILURE
+        if not (prm["min_gap_m"] <= gap <= prm["max_gap_m"]):
+            self.feedback_message = (f"no cable between the fingers: gel gap {gap * 1e3:.1f} mm "
+                                     f"outside [{prm['min_gap_m'] * 1e3:.1f}, "
+                                     f"{prm['max_gap_m'] * 1e3:.1f}] mm")
+            return Status.FAILURE
+        # re-centre: put the hand's grip centre where the fingers met the cable
+        centre = ctl.centre_w()
+        ctl.command_parallel(centre, 0.0, prm["f_grip_n"])
+        self._set_output("grasp_point", centre)
+        self._set_output("gap_m", gap)
+        self.feedback_message = f"grasped, gap {gap * 1e3:.1f} mm"
+        return Status.SUCCESS
+
+
+@register_skill
+class ParallelToV(ControlledSkill):
+    """From a parallel grasp, form the V and open it to the initial gripping angle."""
+
+    SPEC = SkillSpec(
+        name="ParallelToV",
+        doc="Switch the parallel grasp to the V (bottoms pressed together with F_grip) and "
+            "increase the gripping angle until either sensor loses contact; keep the last "
+            "angle with contact (paper Sec. III-C), within [theta_min, theta_max]. Without "
+            "tactile contact the angle goes to default_theta_deg.",
+        params=(
+            Param("theta_min_deg", "float", unit="deg", default=15.0, min=0.0, max=50.0,
+                  doc="smallest gripping angle"),
+            Param("theta_max_deg", "float", unit="deg", default=50.0, min=15.0, max=60.0,
+                  doc="largest gripping angle"),
+            Param("default_theta_deg", "float", unit="deg", default=30.0, min=15.0, max=50.0,
+                  doc="angle used when the sensors give no contact information"),
+            Param("rate_deg_s", "float", unit="deg/s", default=20.0, min=1.0, max=200.0,
+                  doc="opening rate of the gripping angle"),
+            Param("f_grip_n", "float", unit="N", default=1.0, min=0.1, max=3.0,
+                  doc="force pressing the bottoms together"),
+        ),
+        outputs=(Port("theta_deg", "float", unit="deg", doc="initial gripping angle"),),
+    )
+
+    def start(self) -> None:
+        ctl = self.ctl
+        gap = max(ctl.gel_gap_m(), 1e-4)
+        centre = ctl.centre_w()
+        up = ctl.up_w()
+        h = float(-V_POINT_IN_TIP[1])  # bottom point below the gel centre, m
+        self.bottom = centre - h * up
+        # the V that touches the cable where the parallel pads did
+        self.theta0 = float(np.clip(2 * np.arctan2(0.5 * gap, h), np.deg2rad(self.params["theta_min_deg"]),
+                                    np.deg2rad(self.params["theta_max_deg"])))
+        self.theta = self.theta0
+        self.last_good = None
+        self.t_last = self.backend.time_s()
+
+    def update(self) -> Status:
+        prm, ctl = self.params, self.ctl
+        now = self.backend.time_s()
+        dt = now - self.t_last
+        self.t_last = now
+        r = ctl.tactile()
+        sensing = ctl.tactile_seen_contact
+        th_max = np.deg2rad(prm["theta_max_deg"])
+        goal = th_max if sensing else np.deg2rad(prm["default_theta_deg"])
+        if sensing and r is not None and r.new:
+            if r.estimate.good_contact:
+                self.last_good = self.theta
+            elif self.last_good is not None:
+                return self._finish(self.last_good)
+        self.theta = min(goal, self.theta + np.deg2rad(prm["rate_deg_s"]) * dt) \
+            if self.theta < goal else max(goal, self.theta - np.deg2rad(prm["rate_deg_s"]) * dt)
+        ctl.command_v(self.bottom, self.theta, prm["f_grip_n"])
+        if abs(self.theta - goal) < 1e-9 and self.elapsed_s() > 0.3 + abs(goal - self.theta0) / \
+                np.deg2rad(prm["rate_deg_s"]):
+            return self._finish(self.theta)
+        return Status.RUNNING
+
+    def _finish(self, theta: float) -> Status:
+        theta = float(np.clip(theta, np.deg2rad(self.params["theta_min_deg"]),
+                              np.deg2rad(self.params["theta_max_deg"])))
+        self.ctl.command_v(self.bottom, theta, self.params["f_grip_n"])
+        self._set_output("theta_deg", float(np.rad2deg(theta)))
+        self.feedback_message = f"theta {np.rad2deg(theta):.1f} deg"
+        return Status.SUCCESS
+
+
+@register_skill
+class VToParallel(ControlledSkill):
+    """Switch from following (V) to a rigid parallel grasp: gripping angle to 0, force up."""
+
+    SPEC = SkillSpec(
+        name="VToParallel",
+        doc="Close the V into a parallel grasp around the cable (gripping angle to 0) and "
+            "raise the grip force to f_rigid_n: the cable can no longer slide.",
+        params=(
+            Param("f_rigid_n", "float", unit="N", default=2.5, min=0.5, max=3.0,
+                  doc="grip force of the rigid grasp"),
+            Param("duration_s", "float", unit="s", default=0.6, min=0.05, max=5.0,
+                  doc="time to close"),
+            Param("settle_s", "float", unit="s", default=0.3, min=0.0, max=5.0,
+                  doc="wait after closing"),
+            Param("cable_diameter_m", "float", unit="m", default=0.004, min=0.0005, max=0.03,
+                  doc="cable diameter, to find its height in the V"),
+        ),
+        outputs=(Port("grasp_point", "vector", unit="m", doc="rigid grasp point (gel centres) in W"),),
+    )
+
+    def start(self) -> None:
+        ctl = self.ctl
+        theta = max(ctl.theta_rad, np.deg2rad(5.0))
+        up = ctl.up_w()
+        bottom = ctl.bottom_w()
+        r = 0.5 * self.params["cable_diameter_m"]
+        h_cable = r / np.sin(0.5 * theta)  # cable axis above the V's apex
+        h_centre = float(-V_POINT_IN_TIP[1])
+        # keep the cable where it is: put the gel centres at the cable's height
+        self.centre = bottom + min(h_cable, h_centre) * up
+        self.gap0 = 2 * h_centre * np.tan(0.5 * theta)
+
+    def update(self) -> Status:
+        prm, ctl = self.params, self.ctl
+        u = min(1.0, self.elapsed_s() / prm["duration_s"])
+        f = ctl.f_grip_n + u * (prm["f_rigid_n"] - ctl.f_grip_n)
+        ctl.command_parallel(self.centre, (1 - u) * self.gap0, f)
+        if self.elapsed_s() >= prm["duration_s"] + prm["settle_s"]:
+            ctl.command_parallel(self.centre, 0.0, prm["f_rigid_n"])
+            self._set_output("grasp_point", self.centre.copy())
+            return Status.SUCCESS
+        return Status.RUNNING
