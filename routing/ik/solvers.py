@@ -5,16 +5,18 @@
 Three methods share one problem assembly (:class:`Problem`) and know nothing about
 individual objectives:
 
-- ``"fast"``: bounded Levenberg-Marquardt; each step solves the damped Gauss-Newton model
-  exactly on the joint box with a small active-set QP, and is accepted only if C decreases.
+- ``"fast"``: bounded Levenberg-Marquardt with a quasi-Newton estimate of the second-order
+  term; each step minimises the damped model exactly on the joint box (small active-set QP)
+  and is accepted only if C decreases.
 - ``"slsqp"``: the paper's method, ``scipy.optimize.minimize(method="SLSQP")`` with the
   analytic gradient from pinocchio Jacobians.
 - ``"dls"``: weighted damped least squares (Buss 2004), joint limits by clipping; the
   paper's baseline.
 
 All methods warm-start from ``q0`` (clipped into the bounds), always return joints within
-the bounds, and never raise for an unreachable target: they return the best solution and
-its residual. ``weighted_error`` is sqrt(2 C) (no unit), as in the paper's Fig. 6.
+the bounds, and never raise for an unreachable target: they return their solution and its
+residual (for "fast" and "slsqp" the best point found; DLS returns its last iterate).
+``weighted_error`` is sqrt(2 C) (no unit), as in the paper's Fig. 6.
 """
 
 from __future__ import annotations
