@@ -516,9 +516,8 @@ class GelBackground:
         i = int(self._rng.integers(0, self.N_TEMPORAL))
         j = (i + 1 + int(self._rng.integers(0, self.N_TEMPORAL - 1))) % self.N_TEMPORAL
         ang = float(self._rng.uniform(0, 2 * math.pi))
-        out = (p.temporal_std * math.cos(ang)) * self._temporal[i]
-        out += (p.temporal_std * math.sin(ang)) * self._temporal[j]
-        out += np.float32(self._wander)
+        out = cv2.addWeighted(self._temporal[i], p.temporal_std * math.cos(ang), self._temporal[j],
+                              p.temporal_std * math.sin(ang), self._wander)
         return out
 
     def sample(self, t_s: float) -> np.ndarray:
@@ -669,6 +668,7 @@ class GelSightSim:
         self._now = 0.0
         self.stats = RenderStats()
         self.last_indentation_m: tuple[float, float] = (0.0, 0.0)
+        self._marker_idx: list[np.ndarray | None] = [None, None]
 
     # -- timing
     def frame_due(self, t_s: float) -> bool:
@@ -738,10 +738,10 @@ class GelSightSim:
         spread = spread_indentation(pen_u, sigma_px, p.spread_gain) if peak > 0 else pen_u
         # one upsampling of (contact + temporal noise), then the static background
         bg = self.backgrounds[sensor]
-        coarse = spread + bg.temporal_coarse(t_s) if p.noise else spread
+        coarse = cv2.add(spread, bg.temporal_coarse(t_s)) if p.noise else spread
         depth = bg.upsample(coarse)
         if p.noise:
-            depth = depth + bg.static
+            depth = cv2.add(depth, bg.static)
         elif depth is pen_u:
             depth = depth.copy()
         # shear / markers
@@ -758,11 +758,15 @@ class GelSightSim:
     def _marker_weights(self, sensor: int, spread_u: np.ndarray, peak_u: float) -> np.ndarray:
         """Contact weight (0..1) at the rest marker positions: the spread depth image there
         relative to 30 % of the peak (1 inside the contact, the elastic skirt outside)."""
-        s = self.params.render_stride
-        init = self.shear[sensor].init_px
-        ci = np.clip(np.rint((init[:, 0] - (s - 1) / 2) / s).astype(int), 0, spread_u.shape[1] - 1)
-        ri = np.clip(np.rint((init[:, 1] - (s - 1) / 2) / s).astype(int), 0, spread_u.shape[0] - 1)
-        return np.clip(spread_u[ri, ci] / max(0.3 * peak_u, 1e-6), 0.0, 1.0)
+        idx = self._marker_idx[sensor]
+        if idx is None:
+            s = self.params.render_stride
+            init = self.shear[sensor].init_px
+            ci = np.clip(np.rint((init[:, 0] - (s - 1) / 2) / s).astype(int), 0, spread_u.shape[1] - 1)
+            ri = np.clip(np.rint((init[:, 1] - (s - 1) / 2) / s).astype(int), 0, spread_u.shape[0] - 1)
+            idx = self._marker_idx[sensor] = ri * spread_u.shape[1] + ci
+        w = spread_u.ravel()[idx] * (1.0 / max(0.3 * peak_u, 1e-6))
+        return np.minimum(w, 1.0, out=w)
 
     def _capture(self, t_s: float, poses: Sequence[np.ndarray], cables: Sequence[Cable]) -> None:
         pair = self.render_pair(t_s, poses, cables)
@@ -850,37 +854,70 @@ class MujocoGelSight:
 # ---------------------------------------------------------------------------- bench
 def bench_tactile_configure(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``routing bench tactile-sim``."""
-    parser.add_argument("--pairs", type=int, default=200, help="pairs of frames to render (default 200)")
+    parser.add_argument("--pairs", type=int, default=150, help="pairs of frames per part (default 150)")
     parser.add_argument("--stride", type=int, default=None, help="render stride in px (1, 2, 4; default 2)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--target-ms", type=float, default=3.0, help="budget per pair, ms (default 3)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def bench_tactile_main(args: argparse.Namespace) -> int:
-    """Time the rendering of frame pairs of a cable squeezed between two pads; exit 1 when the
-    median time per pair exceeds the budget."""
-    if args.pairs < 1:
-        raise ConfigError(f"--pairs {args.pairs}: expected an integer >= 1")
-    kw = {} if args.stride is None else {"render_stride": args.stride}
+def bench_tactile(pairs: int = 150, stride: int | None = None, seed: int = 0) -> dict:
+    """Time the rendering of frame pairs (ms): ``loop`` renders a cable squeezed between two
+    pads at random in-hand poses back to back (warm caches); ``scene`` renders inside the
+    MuJoCo record scene, physics stepping between frames (cold caches, as in a backend).
+    Wall-clock and CPU (process) times; medians and 90th percentiles."""
+    from sim.gelsight_record import RecordScene
+
+    if isinstance(pairs, bool) or not isinstance(pairs, int) or pairs < 1:
+        raise ConfigError(f"--pairs {pairs!r}: expected an integer >= 1")
+    kw = {} if stride is None else {"render_stride": stride}
     params = GelSightParams(**kw)
-    sim = GelSightSim(params, seed=args.seed)
-    rng = np.random.default_rng(args.seed)
+    sim = GelSightSim(params, seed=seed)
+    rng = np.random.default_rng(seed)
     radius = 2.5e-3
     gap = 2 * radius - 0.6e-3
     pose0 = np.eye(4)
     pose1 = np.diag([-1.0, 1.0, -1.0, 1.0])
     pose1[2, 3] = gap
-    times = []
-    for k in range(args.pairs):
+    xs = np.linspace(-0.033, 0.033, 13)
+    for k in range(pairs + 5):
         yaw = math.radians(-30 + 55 * rng.random())
         off = rng.uniform(-3e-3, 3e-3)
-        xs = np.linspace(-0.03, 0.03, 11)
         verts = np.stack([xs * math.cos(yaw), off + xs * math.sin(yaw), np.full_like(xs, gap / 2)], axis=1)
-        t0 = time.perf_counter()
         sim.render_pair(k / params.fps, (pose0, pose1), [(verts, radius)])
-        times.append(time.perf_counter() - t0)
-    ms = np.array(times[min(5, len(times) - 1):]) * 1e3
-    med = float(np.median(ms))
-    print(f"tactile-sim: {args.pairs} pairs, stride {params.render_stride}: median {med:.3f} ms/pair, "
-          f"p90 {np.percentile(ms, 90):.3f} ms, max {ms.max():.3f} ms (budget {args.target_ms:.1f} ms)")
-    return 0 if med <= args.target_ms else 1
+    loop_wall = np.array(sim.stats.per_pair_s)[5:] * 1e3
+    loop_cpu = np.array(sim.stats.per_pair_cpu_s)[5:] * 1e3
+    scene = RecordScene("default", pairs, seed, params)
+    for _ in scene.run():
+        pass
+    sc_wall = np.array(scene.sim.stats.per_pair_s) * 1e3
+    sc_cpu = np.array(scene.sim.stats.per_pair_cpu_s) * 1e3
+
+    def summary(a: np.ndarray) -> dict:
+        return {"median_ms": float(np.median(a)), "p90_ms": float(np.percentile(a, 90)),
+                "max_ms": float(a.max())}
+
+    return {"pairs": pairs, "render_stride": params.render_stride,
+            "loop_wall": summary(loop_wall), "loop_cpu": summary(loop_cpu),
+            "scene_wall": summary(sc_wall), "scene_cpu": summary(sc_cpu)}
+
+
+def bench_tactile_main(args: argparse.Namespace) -> int:
+    """Print the per-pair rendering times; exit 1 when a CPU-time median exceeds the budget
+    (CPU time: the machine may be shared; wall times are printed too)."""
+    res = bench_tactile(args.pairs, args.stride, args.seed)
+    worst = max(res["loop_cpu"]["median_ms"], res["scene_cpu"]["median_ms"])
+    res["target_ms"] = args.target_ms
+    res["ok"] = worst <= args.target_ms
+    if args.json:
+        import json
+
+        print(json.dumps(res))
+    else:
+        for part in ("loop", "scene"):
+            w, c = res[f"{part}_wall"], res[f"{part}_cpu"]
+            print(f"tactile-sim {part:5s}: {res['pairs']} pairs, stride {res['render_stride']}: CPU median "
+                  f"{c['median_ms']:.2f} ms/pair (p90 {c['p90_ms']:.2f}), wall median {w['median_ms']:.2f} "
+                  f"(p90 {w['p90_ms']:.2f}, max {w['max_ms']:.2f})")
+        print(f"budget {args.target_ms:.1f} ms per pair: {'ok' if res['ok'] else 'EXCEEDED'}")
+    return 0 if res["ok"] else 1
