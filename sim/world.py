@@ -8,8 +8,8 @@ names stay unprefixed (``joint_1``, ``cable``, ``fixture_<name>``); composition 
 default scene takes a few tens of ms (``build_world(...).compile_s``).
 
 Physics options: ``integrator="discrete"`` (required by the rod elasticity), Newton
-solver, elliptic cones, timestep ``timestep_s`` (default 2 ms; the backend shortens it to divide
-the control period, 1/90 s / 6 = 1.85 ms).
+solver, elliptic cones, timestep ``timestep_s`` (default 2.3 ms; the backend shortens it to
+divide the control period: 1/90 s / 5 = 2.22 ms).
 """
 
 from __future__ import annotations
@@ -37,7 +37,8 @@ from sim.fixtures import (
 )
 
 CABLE_NAME = "cable"
-DEFAULT_TIMESTEP_S = 0.002
+#: Longest physics step, s (docs/scene.md "Performance" for the measurements behind it).
+DEFAULT_TIMESTEP_S = 0.0023
 
 
 @dataclass

@@ -52,7 +52,7 @@ def test_control_cycle_timing():
     be = create(control_rate_hz=90.0, tactile="placeholder").backend
     assert be.control_period_s == pytest.approx(1 / 90)
     assert be.n_substeps * be.model.opt.timestep == pytest.approx(1 / 90)
-    assert be.model.opt.timestep <= 0.002
+    assert be.n_substeps == 5 and be.model.opt.timestep == pytest.approx(1 / 450)
     t0 = be.time_s()
     for _ in range(9):
         be.step()
@@ -257,7 +257,7 @@ def test_bench_sim_reports_the_run(tmp_path):
 
     res = bench_sim(seconds=0.2)
     assert res["sim_s"] == pytest.approx(0.2, abs=0.006)
-    assert res["cable_vertices"] == 51 and res["n_substeps"] == 6
+    assert res["cable_vertices"] == 51 and res["n_substeps"] == 5
     assert res["real_time_factor"] > 0 and res["max_contacts"] > 0
     drag = bench_sim(seconds=0.3, drag_speed_m_s=0.05)
     assert drag["fraction_between_pads"] == 1.0
