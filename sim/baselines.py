@@ -12,18 +12,21 @@ Two settings (paper Fig. 1), both on :class:`sim.parallel_gripper.GripperSim`:
    proxy) keeps the grip as light as the start grasp so that the cable slides.
 
 The LQR model. She et al. fit a linear model of the sliding dynamics from data; we do the
-same on the simulation (:func:`identify_model`): state ``x = [e_m, phi_rad]`` with ``e`` the
-in-hand cable position along z_G (along the fingers, + towards the tips) and ``phi`` the
+same on the simulation (:func:`identify_model`, :data:`IDENTIFIED_MODEL`), but the LQR
+uses the kinematic prior below by default (:data:`DEFAULT_MODEL`, see there why).
+State ``x = [e_m, phi_rad]`` with ``e`` the in-hand cable position along z_G (along the
+fingers, + towards the tips) and ``phi`` the
 in-hand cable angle in the x_G-z_G plane (+ when the cable runs towards the tips as it goes
 forward); input ``u`` the gripper's lateral velocity along z_G (m/s); sampled at the
-GelSight frame rate (25 Hz, dt = 0.04 s): ``x[k+1] = A x[k] + B u[k] + c`` by least squares
-on rollouts of the horizontal gripper on straight cables under a centring P controller plus
-a random excitation. :data:`DEFAULT_MODEL` holds the matrices identified with
-``identify_model(seeds=(101, 102))`` (``python examples/experiments/table1.py --identify``
-re-runs it). The kinematic prior (what the fit should look like) is ``e[k+1] = e[k] + dt
-(v phi[k] - u[k])``: advancing at v along a cable with in-hand heading phi moves the contact
-by v phi, moving sideways by u moves it by -u. Weights: ``Q = diag(1 / e_max^2, 1 / phi_max^2)``
-with e_max = 3 mm, phi_max = 0.1 rad (Bryson's rule), ``R = 1 / u_max^2`` with
+GelSight frame rate (25 Hz, dt = 0.04 s). Identified: ``x[k+1] = A x[k] + B u[k] + c`` by
+least squares on rollouts of the horizontal gripper on straight cables under the LQR plus a
+random excitation (``python examples/experiments/table1.py --identify`` re-runs it and uses
+it). Kinematic prior (default): ``e[k+1] = e[k] + dt (v phi[k] - u[k])``, ``phi[k+1] =
+0.98 phi[k]``: advancing at v along a cable with in-hand heading phi moves the contact by
+v phi, moving sideways by u moves it by -u; phi is a slowly fading disturbance (the cable's
+own heading), which the LQR feeds forward (u ~ v phi) while it centres e.
+Weights: ``Q = diag(1 / e_max^2, 1 / phi_max^2)`` with e_max = 3 mm, phi_max = 0.1 rad
+(Bryson's rule), ``R = 1 / u_max^2`` with
 u_max = 10 mm/s; the command is clipped to +-30 mm/s.
 
 Controllers read only the gripper's own state and its tactile frames (never the ground
@@ -166,7 +169,19 @@ def kinematic_model(speed_m_s: float = FOLLOW_SPEED_M_S, dt_s: float = LQR_DT_S,
     return LinearModel(a, b, np.zeros(2), dt_s, speed_m_s, source="kinematic prior")
 
 
-#: Identified with identify_model(seeds=(101, 102)) on the default set-up (see module doc).
+#: Identified with identify_model(seeds=(101, 102)) on the default TrialSetup (553 samples,
+#: one-step RMSE 0.11 mm and 0.015 rad). It says that lateral motion mostly turns the
+#: in-hand cable (B_phi = -0.15 rad per m/s per frame) and drags it along (B_e is 4 % of
+#: the kinematic -dt). Its LQR lost the straight cable after 0.39 m (the fit is closed-loop
+#: data, so the e/phi coupling is biased), so it is kept for reference, not used by default.
+IDENTIFIED_MODEL = LinearModel(
+    a=np.array([[1.0034689, -0.00030925], [0.92259218, 0.98558434]]),
+    b=np.array([[-0.00174800], [-0.15440166]]),
+    c=np.array([4.5762e-05, 0.0032644]),
+    dt_s=LQR_DT_S, speed_m_s=FOLLOW_SPEED_M_S, n_samples=553, rmse=(1.11e-4, 0.0149),
+    source="identify_model(seeds=(101, 102), duration_s=12)")
+#: The model the LQR uses by default: the kinematic prior (followed 0.6 m of a straight
+#: cable without loss where IDENTIFIED_MODEL lost it at 0.39 m).
 DEFAULT_MODEL = kinematic_model()
 
 
@@ -208,9 +223,9 @@ class GripForceController:
     nominal_n: float = 1.0
     min_n: float = 0.5
     max_n: float = 3.0
-    kp_n_per_mm2: float = 0.05
+    kp_n_per_mm2: float = 0.01
     kd_n_s_per_mm2: float = 0.0
-    ki_n_per_mm2_s: float = 0.05
+    ki_n_per_mm2_s: float = 0.02
     leak_s: float = 2.0
     area_set_mm2: float | None = None
     _integral: float = 0.0
