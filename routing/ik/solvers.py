@@ -150,6 +150,12 @@ class Problem:
 
 # ---------------------------------------------------------------------------------------
 _posv = lapack.get_lapack_funcs("posv", (np.eye(2),))
+_nnz = np.count_nonzero  # much cheaper than ndarray.any() on small arrays
+
+
+def _clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """np.clip without its Python-level overhead."""
+    return np.minimum(np.maximum(x, lo), hi)
 
 
 def _spd_try(H: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -185,7 +191,7 @@ def box_qp(H: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     x = np.zeros(n)
     for _ in range(max_iter or 3 * n):
         fixed = at_lo | at_hi
-        if fixed.any():
+        if _nnz(fixed):
             x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
             Hm = H.copy()
             Hm[fixed] = 0.0
@@ -198,19 +204,19 @@ def box_qp(H: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
             x = _spd_solve(H, -g)
         new_lo = x < lo
         new_hi = x > hi
-        if new_lo.any() or new_hi.any():
+        if _nnz(new_lo) or _nnz(new_hi):
             at_lo |= new_lo
             at_hi |= new_hi
             continue
-        if not fixed.any():
+        if not _nnz(fixed):
             return x
         # multiplier of a fixed variable: (H x + g) must point out of the box
         wrong = (H.dot(x) + g) * (at_hi.astype(float) - at_lo)
         j = int(np.argmax(wrong))
         if wrong[j] <= 1e-12 * (1.0 + abs(g[j])):
-            return np.clip(x, lo, hi)
+            return _clip(x, lo, hi)
         at_lo[j] = at_hi[j] = False
-    return np.clip(x, lo, hi)
+    return _clip(x, lo, hi)
 
 
 def _prepare(kin: RobotKinematics, q0: object, objectives, bounds) -> tuple:
@@ -289,9 +295,9 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
         at_lo = q <= lo
         at_hi = q >= hi
         any_fixed = False
-        if at_lo.any() or at_hi.any():
+        if _nnz(at_lo) or _nnz(at_hi):
             fixed = (at_lo & (g > 0.0)) | (at_hi & (g < 0.0))
-            any_fixed = bool(fixed.any())
+            any_fixed = _nnz(fixed) > 0
         rhs = -g
         if any_fixed:
             rhs[fixed] = 0.0
@@ -309,13 +315,13 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
                 break
             lam = max(4.0 * lam, 1e-8 * scale)
         q_new = q + dq
-        exact = not ((q_new < lo).any() or (q_new > hi).any())
+        exact = not (_nnz(q_new < lo) or _nnz(q_new > hi))
         if exact and any_fixed:  # KKT: the fixed joints' multipliers must push outward
             mult = (M[fixed].dot(dq) + g[fixed]) * np.where(at_lo[fixed], 1.0, -1.0)
-            exact = bool(np.all(mult >= 0.0))
+            exact = not _nnz(mult < 0.0)
         if not exact:  # solve the model on the box exactly
             dq = box_qp(M, g, lo - q, hi - q, x_start=dq)
-            q_new = np.clip(q + dq, lo, hi)  # guard against rounding at the bounds
+            q_new = _clip(q + dq, lo, hi)  # guard against rounding at the bounds
             dq = q_new - q
         pred = -float(g.dot(dq)) - 0.5 * float(dq.dot(B.dot(dq)))
         if not pred > 0.0:  # no descent direction left on the box: first-order optimal
@@ -381,7 +387,7 @@ def solve_sqp(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Objecti
     tol = DEFAULT_TOL["slsqp"] if tol is None else float(tol)
 
     def fun(x: np.ndarray) -> tuple[float, np.ndarray]:
-        x = np.clip(x, lo, hi)
+        x = _clip(x, lo, hi)
         r, A = problem.residual_jacobian(x)
         return 0.5 * float(r @ r), A.T @ r
 
@@ -413,7 +419,7 @@ def solve_dls(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Objecti
         it += 1
         r, A = problem.residual_jacobian(q)
         dq = _spd_solve(A.T.dot(A) + reg, -(A.T.dot(r)))
-        q_new = np.clip(q + dq, lo, hi)
+        q_new = _clip(q + dq, lo, hi)
         step = float(np.linalg.norm(q_new - q))
         q = q_new
         if step < tol:
