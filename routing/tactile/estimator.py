@@ -138,14 +138,16 @@ def marker_shear_mm(markers_px: np.ndarray, markers_init_px: np.ndarray, mask: n
     y0, y1, x0, x1 = max(y - k, 0), min(y + h + k, rows), max(x - k, 0), min(x + w + k, cols)
     dil = np.zeros_like(mask)
     dil[y0:y1, x0:x1] = cv2.dilate(np.ascontiguousarray(mask[y0:y1, x0:x1]), np.ones((k, k), np.uint8))
-    now = np.nan_to_num(markers_px, nan=-1.0, posinf=-1.0, neginf=-1.0)
-    c = np.clip(now[:, 0], 0, cols - 1).astype(np.intp)
-    r = np.clip(now[:, 1], 0, rows - 1).astype(np.intp)
-    inside = dil[r, c] != 0
-    inside &= np.isfinite(markers_px).all(axis=1) & np.isfinite(markers_init_px).all(axis=1)
+    disp = markers_px - markers_init_px
+    ok = np.isfinite(disp).all(axis=1)     # a lost marker (NaN) does not count
+    if not ok.all():
+        markers_px, disp = markers_px[ok], disp[ok]
+    rc = markers_px[:, ::-1].astype(np.intp)  # (row, col)
+    np.clip(rc, 0, [rows - 1, cols - 1], out=rc)
+    inside = dil[rc[:, 0], rc[:, 1]] != 0
     if not inside.any():
         return np.zeros(2)
-    d_col, d_row = (markers_px[inside] - markers_init_px[inside]).mean(axis=0)
+    d_col, d_row = disp[inside].mean(axis=0)
     # x = (0.5 - row / rows) * gel_x, y = (-0.5 + col / cols) * gel_y  (linear: means commute)
     return np.array([-d_row / rows * params.gel_size_m[0], d_col / cols * params.gel_size_m[1]]) * 1e3
 

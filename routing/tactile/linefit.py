@@ -189,16 +189,19 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
         c, g = _cost_and_grad(theta0 + m @ z, pts_t, n0, params)
         return c, m.T @ g
 
+    m_top = m[0:4]
+    t_top = theta0[0:4]
+    eq_j = np.empty((2, N_THETA))
+    eq_j[1] = m[3]                       # d(xi_x)/dz
+
     def eq(z: np.ndarray) -> np.ndarray:
-        t = theta0 + m @ z
+        t = t_top + m_top @ z
         return np.array([t[0:3] @ t[0:3] - 1.0, t[3] - mean_x])
 
     def eq_jac(z: np.ndarray) -> np.ndarray:
-        t = theta0 + m @ z
-        jt = np.zeros((2, N_THETA))
-        jt[0, 0:3] = 2.0 * t[0:3]
-        jt[1, 3] = 1.0
-        return jt @ m
+        psi = t_top[0:3] + m_top[0:3] @ z
+        eq_j[0] = (2.0 * psi) @ m_top[0:3]
+        return eq_j
 
     def ineq(z: np.ndarray) -> np.ndarray:
         return a_ineq @ z - b_ineq

@@ -58,14 +58,15 @@ def fit_gmm_1d(values: np.ndarray, init: Gmm1d | None = None, max_iter: int = 10
     (what the segmentation needs; 2 iterations on most real frames). ``min_sigma`` (depth units)
     keeps a component from collapsing onto one value.
     """
-    x = np.asarray(values, dtype=np.float64).ravel()
+    x = np.ascontiguousarray(values, dtype=np.float32).ravel()
     n = x.size
-    x_min, x_max = float(x.min()), float(x.max())
+    x_min, x_max, _, _ = cv2.minMaxLoc(x)
     if not x_max - x_min > 1e-6:
         return Gmm1d(weights=np.array([1.0, 0.0]), means=np.array([x_min, x_min]),
                      sigmas=np.array([min_sigma, min_sigma]), n_iter=0, log_likelihood=0.0)
     width = (x_max - x_min) / n_bins
-    idx = np.minimum(((x - x_min) * (1.0 / width)).astype(np.intp), n_bins - 1)
+    idx = ((x - np.float32(x_min)) * np.float32(1.0 / width)).astype(np.intp)
+    np.minimum(idx, n_bins - 1, out=idx)
     counts = np.bincount(idx, minlength=n_bins).astype(float)
     used = counts > 0
     cnt = counts[used]
