@@ -95,6 +95,7 @@ class SimBackend(Backend):
         self._hand_pending: np.ndarray | None = None
         self._warned: set[str] = set()
         self._observers: list = []
+        self._renderer: mujoco.Renderer | None = None
         self.stats = {"clipped_commands": 0, "deferred_hand_commands": 0, "steps": 0}
         self._arm_dofs = self._idx.dof_adr[:6]
         self._hand_dofs = self._idx.dof_adr[6:]
@@ -190,8 +191,11 @@ class SimBackend(Backend):
         self._hand_pending = None
 
     def close(self) -> None:
-        """Drop observers (the MuJoCo objects are freed with the backend)."""
+        """Drop observers and the off-screen renderer (MuJoCo objects go with the backend)."""
         self._observers.clear()
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
     # ----------------------------------------------------------------- sim extras
     @property
@@ -202,6 +206,13 @@ class SimBackend(Backend):
     def render_rgb(self, width: int = 640, height: int = 480, camera: str | int | None = None
                    ) -> np.ndarray:
         """(height, width, 3) uint8 image of the scene; BackendError without OpenGL/EGL."""
+        limits = {"width": (width, self.model.vis.global_.offwidth),
+                  "height": (height, self.model.vis.global_.offheight)}
+        for what, (value, top) in limits.items():
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not (
+                    1 <= value <= top):
+                raise BackendError(f"render_rgb: {what} {value!r} is out of range; valid: "
+                                   f"integers 1 .. {top} (the model's offscreen framebuffer)")
         if camera is None:
             camera = "overview"
         if isinstance(camera, str) and mujoco.mj_name2id(
@@ -210,10 +221,12 @@ class SimBackend(Backend):
             raise BackendError(f"render_rgb: unknown camera {camera!r}; valid: "
                                f"{', '.join(sorted(n for n in names if n)) or '(none)'}")
         try:
-            renderer = self.__dict__.get("_renderer")
+            renderer = self._renderer
             if renderer is None or renderer.width != width or renderer.height != height:
+                if renderer is not None:
+                    renderer.close()
                 renderer = mujoco.Renderer(self.model, height=height, width=width)
-                self.__dict__["_renderer"] = renderer
+                self._renderer = renderer
             renderer.update_scene(self.data, camera=camera)
             return renderer.render().copy()
         except Exception as exc:  # noqa: BLE001 - GL errors come in many types
