@@ -109,7 +109,8 @@ class RobustGrasp(ControlledSkill):
             return Status.FAILURE
         # re-centre: put the hand's grip centre where the fingers met the cable
         centre = ctl.centre_w()
-        ctl.command_parallel(centre, 0.0, prm["f_grip_n"])
+        # the IK target gap = the measured one, so that only eq. (2) makes the grip force
+        ctl.command_parallel(centre, gap, prm["f_grip_n"])
         self._set_output("grasp_point", centre)
         self._set_output("gap_m", gap)
         self.feedback_message = f"grasped, gap {gap * 1e3:.1f} mm"
@@ -223,9 +224,10 @@ class VToParallel(ControlledSkill):
         prm, ctl = self.params, self.ctl
         u = min(1.0, self.elapsed_s() / prm["duration_s"])
         f = ctl.f_grip_n + u * (prm["f_rigid_n"] - ctl.f_grip_n)
-        ctl.command_parallel(self.centre, (1 - u) * self.gap0, f)
+        d = prm["cable_diameter_m"]
+        ctl.command_parallel(self.centre, d + (1 - u) * (self.gap0 - d), f)
         if self.elapsed_s() >= prm["duration_s"] + prm["settle_s"]:
-            ctl.command_parallel(self.centre, 0.0, prm["f_rigid_n"])
+            ctl.command_parallel(self.centre, d, prm["f_rigid_n"])
             self._set_output("grasp_point", self.centre.copy())
             return Status.SUCCESS
         return Status.RUNNING

@@ -1,0 +1,59 @@
+"""Run a YAML tree on the sim backend tick by tick and record ground truth at every step."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import py_trees
+from py_trees.common import Status
+
+from routing.backend import create_backend
+from routing.tree.loader import load_tree
+
+TREES = Path(__file__).resolve().parents[2] / "trees"
+
+
+@dataclass
+class Episode:
+    status: Status
+    leaf_log: list = field(default_factory=list)  # (t_s, leaf name, between, arc length)
+    bundle: object = None
+    root: object = None
+
+    def leaf_steps(self, name: str) -> list:
+        return [e for e in self.leaf_log if e[1] == name]
+
+
+def run_tree(path: Path, seed: int = 0, max_sim_s: float = 60.0, tactile: str = "gelsight",
+             scene=None) -> Episode:
+    tf = load_tree(path)
+    bundle = create_backend("sim", scene=scene or tf.scene, seed=seed, tactile=tactile)
+    b, gt = bundle.backend, bundle.ground_truth
+    py_trees.blackboard.Blackboard.clear()
+    built = tf.build()
+    tf.seed_blackboard()
+    root = built.root
+    for node in root.iterate():
+        node.setup(backend=b)
+    tree = py_trees.trees.BehaviourTree(root)
+    ep = Episode(Status.INVALID, bundle=bundle, root=root)
+    while b.time_s() < max_sim_s:
+        tree.tick()
+        tip = root.tip()
+        if root.status in (Status.SUCCESS, Status.FAILURE):
+            break
+        b.step()
+        ep.leaf_log.append((b.time_s(), tip.name if tip else None, gt.cable_between_pads(),
+                            gt.grasp_arc_length_m()))
+    ep.status = root.status
+    return ep
+
+
+def followed_m(ep: Episode, leaf: str) -> tuple[float, int]:
+    """Arc length gained between the pads during a leaf, and its steps with the cable out."""
+    steps = ep.leaf_steps(leaf)
+    s = [e[3] for e in steps if e[3] is not None]
+    out = sum(1 for e in steps if not e[2])
+    return (float(np.max(s) - s[0]) if s else 0.0), out
