@@ -138,9 +138,16 @@ def merge_robot(scene_text: str, robot_path: Path) -> str:
     for old in robot.findall("option"):
         robot.remove(old)
     robot.insert(0, copy.deepcopy(scn.find("option")))
-    for tag in ("visual",):
-        if robot.find(tag) is None and scn.find(tag) is not None:
-            robot.insert(1, copy.deepcopy(scn.find(tag)))
+    if robot.find("visual") is None:
+        robot.insert(1, copy.deepcopy(scn.find("visual")))
+    else:  # keep the robot's visual settings, but with at least our offscreen size
+        rvis, svis = robot.find("visual"), scn.find("visual")
+        rglob = rvis.find("global")
+        if rglob is None:
+            rglob = ET.SubElement(rvis, "global")
+        for key, value in svis.find("global").attrib.items():
+            if float(rglob.attrib.get(key, 0)) < float(value):
+                rglob.attrib[key] = value
     rdef = robot.find("default")
     if rdef is None:
         rdef = ET.SubElement(robot, "default")
