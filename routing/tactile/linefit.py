@@ -103,8 +103,8 @@ def initial_theta_mm(points0_mm: np.ndarray, points1_mm: np.ndarray) -> np.ndarr
     return theta
 
 
-def _jacobian(theta: np.ndarray, pts_t: np.ndarray, n0: int) -> np.ndarray:
-    """(n, 10) Jacobian of the residuals e_i = d_i - r with respect to theta (mm units)."""
+def _jacobian(theta: np.ndarray, pts_t: np.ndarray, n0: int) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 10) Jacobian of the residuals e_i = d_i - r w.r.t. theta, and e (mm units)."""
     psi = theta[0:3]
     n = pts_t.shape[1]
     v = pts_t - theta[3:6, None]
@@ -112,38 +112,46 @@ def _jacobian(theta: np.ndarray, pts_t: np.ndarray, n0: int) -> np.ndarray:
         v[:, n0:] += theta[7:10, None]
     t = (psi @ v) / float(psi @ psi)
     w = v - psi[:, None] * t
-    wd = (w / (np.sqrt(np.einsum("ij,ij->j", w, w)) + 1e-12)).T
+    d = np.sqrt(np.einsum("ij,ij->j", w, w)) + 1e-12
+    wd = (w / d).T
     jac = np.zeros((n, N_THETA))
     jac[:, 0:3] = -wd * t[:, None]
     jac[:, 3:6] = -wd
     jac[:, 6] = -1.0
     jac[n0:, 7:10] = wd[n0:]
-    return jac
+    return jac, d - theta[6]
 
 
-def _preconditioner(theta: np.ndarray, pts_t: np.ndarray, n0: int, params: TactileParams) -> np.ndarray:
-    """M with M^T H M ~ I for the Gauss-Newton Hessian H of the cost plus the constraints.
+def _gauss_newton_model(theta: np.ndarray, pts_t: np.ndarray, n0: int, params: TactileParams,
+                        ) -> tuple[np.ndarray, np.ndarray, float]:
+    """(M, z_step, f0): whitening M with M^T H M ~ I, the Gauss-Newton step in z, the cost.
 
-    SLSQP starts its quasi-Newton Hessian from the identity at every call; solving for
-    z with theta = theta0 + M z makes that start nearly exact, so a warm-started fit
-    converges in a few iterations instead of tens (the r / xi_z / delta_z valley is flat).
+    H is the Gauss-Newton Hessian of the cost plus the outer products of the constraint
+    normals. SLSQP starts its quasi-Newton Hessian from the identity at every call;
+    solving for z with theta = theta0 + M z makes that start nearly exact, so a warm-started
+    fit converges in a few iterations instead of tens (the r / xi_z / delta_z valley is
+    flat). ``z_step = -M^T grad`` is the Gauss-Newton step in those variables.
     """
-    jac = _jacobian(theta, pts_t, n0)
-    h = jac.T @ jac / pts_t.shape[1]
-    h[6, 6] += params.w_radius
-    h[1, 1] += params.w_axis
-    h[2, 2] += params.w_axis
-    h[7:10, 7:10] += params.w_delta_p * np.eye(3)
+    jac, e = _jacobian(theta, pts_t, n0)
+    n = pts_t.shape[1]
+    h = jac.T @ jac / n
+    reg = np.zeros(N_THETA)
+    reg[6] = params.w_radius
+    reg[1] = reg[2] = params.w_axis
+    reg[7:10] = params.w_delta_p
+    h[np.diag_indices(N_THETA)] += reg + 1e-8
+    grad = jac.T @ e / n + reg * theta
+    f0 = 0.5 * float(e @ e) / n + 0.5 * float(reg @ (theta * theta))
     g1 = np.zeros(N_THETA)
     g1[0:3] = 2.0 * theta[0:3]
     h += np.outer(g1, g1)
     h[3, 3] += 1.0
-    h += 1e-8 * np.eye(N_THETA)
     try:
         low = np.linalg.cholesky(h)
     except np.linalg.LinAlgError:
-        return np.eye(N_THETA)
-    return np.linalg.inv(low).T
+        return np.eye(N_THETA), np.zeros(N_THETA), f0
+    m = np.linalg.inv(low).T
+    return m, -(m.T @ grad), f0
 
 
 def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams,
@@ -177,7 +185,14 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
     if isinstance(precondition, np.ndarray):
         m = precondition
     elif precondition:
-        m = _preconditioner(theta0, pts_t, n0, params)
+        m, z_step, f0 = _gauss_newton_model(theta0, pts_t, n0, params)
+        # Gauss-Newton predictor from the warm start, projected onto the constraints;
+        # taken only when the model predicts a modest decrease (a trust-region guard).
+        if theta0_mm is not None and 0.5 * float(z_step @ z_step) < 0.5 * f0:
+            t = theta0 + m @ z_step
+            t[0:3] /= np.linalg.norm(t[0:3])
+            t[3] = mean_x
+            theta0 = np.clip(t, lo, hi)
     else:
         m = np.eye(N_THETA)
     has_lo = np.flatnonzero(np.isfinite(lo))
