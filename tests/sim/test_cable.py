@@ -150,7 +150,6 @@ def test_v_drag_keeps_the_cable_between_the_pads(speed, preset):
     assert res["vmax"] < max(5 * speed, 0.25), res
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("speed", [0.025, 0.05, 0.10])
 def test_v_drag_at_1ms(speed):
     res = _drag(speed, timestep_s=0.001)
