@@ -21,6 +21,9 @@ SCENES = {
                      {"name": "b", "position_m": [0.2, 0.3]}],
     },
     "rope_short": {"cable": {"preset": "rope", "length_m": 0.5}},
+    "raised_clamp": {"clamp": {"position_m": [0.4, -0.45], "yaw_rad": 1.5708, "height_m": 0.05}},
+    **{f"{p}_random": {"cable": {"preset": p, "shape": "random", "seed": 11}}
+       for p in ("usb", "wire", "tube")},
 }
 
 
