@@ -91,6 +91,60 @@ def _hand_tree_text(tree: Path, shape: str, seed: int, speed_m_s: float, length_
     return yaml.safe_dump(data, sort_keys=False)
 
 
+#: Backend name under which :func:`hand_sim_factory` is registered for the hand runs.
+HAND_BACKEND = "sim-table1"
+
+
+class _LateralRecorder:
+    """Ground truth of the hand's sim backend plus Table I's extra metrics.
+
+    Wraps ``sim.backend.SimGroundTruth`` (all its methods pass through) and observes every
+    control cycle: while the cable is between the fingertips it records the arc length held
+    and the lateral coordinate (x of W: horizontal, perpendicular to the +y following
+    direction) of the midpoint of the two sensor frames. ``metrics()`` adds
+    ``hand_start_arc_m`` (first held arc length), ``hand_lateral_range_m`` (max - min of
+    the lateral coordinate while held) and ``hand_held_cycles``.
+    """
+
+    def __init__(self, truth: Any, backend: Any) -> None:
+        from sim.tactile_placeholder import sensor_poses_w
+
+        self._truth = truth
+        self._backend = backend
+        self._poses = sensor_poses_w
+        self._start: float | None = None
+        self._lat: list[float] = []
+        backend._observers.append(self._observe)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._truth, name)
+
+    def _observe(self, t_s: float) -> None:
+        s = self._truth.grasp_arc_length_m()
+        if s is None:
+            return
+        if self._start is None:
+            self._start = float(s)
+        p0, p1 = self._poses(self._backend.model, self._backend.data)
+        self._lat.append(float(0.5 * (p0[0, 3] + p1[0, 3])))
+
+    def metrics(self) -> dict[str, Any]:
+        out = dict(self._truth.metrics())
+        out["hand_start_arc_m"] = self._start
+        out["hand_lateral_range_m"] = (max(self._lat) - min(self._lat)) if self._lat else None
+        out["hand_held_cycles"] = len(self._lat)
+        return out
+
+
+def hand_sim_factory(**options: Any) -> Any:
+    """``sim.backend.create`` with :class:`_LateralRecorder` around its ground truth."""
+    from sim.backend import create
+
+    bundle = create(**options)
+    bundle.ground_truth = _LateralRecorder(bundle.ground_truth, bundle.backend)
+    return bundle
+
+
 def run_hand_trial(shape: str, seed: int, out_dir: Path, *, tree: Path = HAND_TREE,
                    speed_m_s: float = 0.025, length_m: float = 1.0) -> dict[str, Any]:
     """One "Dexterous hand" trial: run the hand tree on the sim backend and read the metrics
@@ -99,40 +153,41 @@ def run_hand_trial(shape: str, seed: int, out_dir: Path, *, tree: Path = HAND_TR
     reason = hand_pending_reason(tree)
     if reason is not None:
         return {"status": "pending", "reason": reason, "shape": shape, "seed": seed}
-    from routing.tree.commands import run_configure, run_main
+    from routing.backend import BACKEND_FACTORIES
+    from routing.tree.loader import load_tree
+    from routing.tree.runner import RunConfig, run_tree
 
+    BACKEND_FACTORIES.setdefault(HAND_BACKEND, f"{__name__}:hand_sim_factory")
     trial_dir = out_dir / f"hand_{shape}_{seed}"
     trial_dir.mkdir(parents=True, exist_ok=True)
     tree_file = trial_dir / "tree.yaml"
     try:
         tree_file.write_text(_hand_tree_text(tree, shape, seed, speed_m_s, length_m), encoding="utf-8")
-        parser = argparse.ArgumentParser()
-        run_configure(parser)
-        args = parser.parse_args([str(tree_file), "--backend", "sim", "--seed", str(seed),
-                                  "--out", str(trial_dir)])
-        rc = run_main(args)
-        result = json.loads((trial_dir / "result.json").read_text(encoding="utf-8"))
+        result = run_tree(load_tree(tree_file), RunConfig(backend=HAND_BACKEND, seed=seed,
+                                                          out_dir=trial_dir))
     except Exception as exc:  # noqa: BLE001 - someone else's skill: report, do not crash
         return {"status": "error", "reason": f"{type(exc).__name__}: {exc}", "shape": shape,
                 "seed": seed}
-    return hand_metrics(result, shape, seed, length_m, rc)
+    return hand_metrics(result, shape, seed, length_m)
 
 
 def hand_metrics(result: dict[str, Any], shape: str, seed: int, length_m: float = 1.0,
                  rc: int | None = None) -> dict[str, Any]:
     """Table I metrics from a hand run's result.json: following length = growth of the
-    arc length held between the pads (max - min, m, capped at ``length_m``); moving range
-    = ``hand_lateral_range_m`` when the backend reports it, else None (the tree moves only
-    along the following direction)."""
-    m = result.get("metrics", result)
-    s_max, s_min = m.get("grasp_arc_length_max_m"), m.get("grasp_arc_length_min_m")
+    arc length held between the pads (max - first held, or max - min without
+    ``hand_start_arc_m``; m, capped at ``length_m``); moving range = ``hand_lateral_range_m``
+    (recorded by :func:`hand_sim_factory`), else None."""
+    m = result.get("metrics") or {}
+    s_max = m.get("grasp_arc_length_max_m")
+    s_min = m.get("hand_start_arc_m", m.get("grasp_arc_length_min_m"))
     length = None
     if isinstance(s_max, (int, float)) and isinstance(s_min, (int, float)):
         length = float(min(max(s_max - s_min, 0.0), length_m))
     return {"status": "ok", "setting": "hand", "shape": shape, "seed": seed,
             "following_length_m": length, "moving_range_m": m.get("hand_lateral_range_m"),
             "lost": not bool(m.get("cable_between_pads", False)), "returncode": rc,
-            "tree_status": result.get("status")}
+            "tree_status": result.get("status"), "tree_success": result.get("success"),
+            "fraction_between_pads": m.get("fraction_between_pads")}
 
 
 # ---------------------------------------------------------------------------- table
