@@ -198,3 +198,48 @@ def test_every_tree_scene_compiles_and_steps_one_second(path):
         mujoco.mj_step(model, data_)
     assert np.isfinite(data_.qpos).all() and int(data_.warning.number.sum()) == 0
     assert np.abs(cable_vertices(world, data_)[:2] - p0[:2]).max() < 1e-9
+
+
+def test_cable_stays_seated_while_a_v_follows_away_along_it():
+    from sim.cable import between_pads, v_pads_frames, v_pads_xml
+
+    r = DLO_PRESETS["usb"].radius_m
+    poses = v_pads_frames(np.array([0.2, -0.15, 0.03]), math.radians(30), r,
+                          axis_yaw_rad=math.pi / 2)
+    scene = parse_scene({
+        "cable": {"preset": "usb", "length_m": 0.8},
+        "clamp": {"position_m": [0.2, -0.5], "yaw_rad": math.pi / 2},
+        "fixtures": [{"name": "c1", "position_m": [0.2, -0.3], "yaw_rad": math.pi / 2}],
+    })
+    world = build_world(scene, robot=False, extra_worldbody=v_pads_xml(poses))
+    model, data = world.model, world.make_data()
+    clip = world.clips["c1"]
+    assert seated(clip, cable_vertices(world, data), r)  # lies in the aligned slot
+    # raise the cable beyond the clip into the V (vertices with y > -0.25)
+    verts = cable_vertices(world, data)
+    adr = model.flex_vertadr[world.flex_id]
+    for k in np.flatnonzero(verts[:, 1] > -0.25):
+        body = model.flex_vertbodyid[adr + k]
+        for j in range(model.njnt):
+            if model.jnt_bodyid[j] == body and abs(data.xaxis[j][2]) == 1.0:
+                data.qpos[model.jnt_qposadr[j]] += 0.03 * min(1.0, (verts[k, 1] + 0.25) / 0.1)
+    mujoco.mj_forward(model, data)
+    base = data.mocap_pos.copy()
+    ts = model.opt.timestep
+    n_settle, n_move = int(0.3 / ts), int(0.2 / 0.05 / ts)
+    lost_clip = lost_v = 0
+    for k in range(n_settle + n_move):
+        data.mocap_pos[:] = base + [0.0, 0.05 * max(0, k - n_settle) * ts, 0.0]
+        mujoco.mj_step(model, data)
+        if k % 10 == 0:
+            verts = cable_vertices(world, data)
+            lost_clip += not seated(clip, verts, r)
+            pads = []
+            for i in range(2):
+                pose = np.eye(4)
+                pose[:3, :3] = data.xmat[model.body(f"pad{i}").id].reshape(3, 3)
+                pose[:3, 3] = data.xpos[model.body(f"pad{i}").id]
+                pads.append(pose)
+            lost_v += not between_pads(verts, tuple(pads), r)[0]
+    assert np.isfinite(data.qpos).all()
+    assert lost_clip == 0 and lost_v == 0, (lost_clip, lost_v)
