@@ -303,7 +303,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
             rhs[fixed] = 0.0
         while True:  # damping that makes the model positive definite
             M = B.copy()
-            M.flat[::n + 1] += lam
+            M.reshape(-1)[::n + 1] += lam
             Mf = M
             if any_fixed:
                 Mf = M.copy()
@@ -371,11 +371,14 @@ def _structured_secant(S: np.ndarray, s: np.ndarray, y: np.ndarray, y_sharp: np.
             S = tau * S
             Ss = tau * Ss
     w = (y_sharp - Ss) / sy
-    wy = w[:, None] * y
-    wy += wy.T
-    wy -= (float(w.dot(s)) / sy) * (y[:, None] * y)
-    wy += S
-    return wy
+    # S + w y^T + y w^T - (w.s / s.y) y y^T  =  S + [w, y] [y, w - c y]^T  (one product)
+    U = np.empty((2, s.shape[0]))
+    V = np.empty((2, s.shape[0]))
+    U[0] = w
+    U[1] = y
+    V[0] = y
+    np.subtract(w, (float(w.dot(s)) / sy) * y, out=V[1])
+    return S + U.T.dot(V)
 
 
 def solve_sqp(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Objective],
