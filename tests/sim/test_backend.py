@@ -287,3 +287,34 @@ def test_episode_seed_draws_the_random_shape_unless_the_scene_fixes_it():
     assert np.allclose(start(fixed, 1), start(fixed, 2))
     with pytest.raises(BackendError, match="seed must be an integer >= 0"):
         create(seed=-1)
+
+
+def test_realtime_paces_to_the_simulated_clock(monkeypatch):
+    import sim.backend as backend_mod
+
+    be = create(realtime=True, tactile="placeholder", settle_s=0.0).backend
+    clock = {"t": be._wall0}
+    slept = []
+    monkeypatch.setattr(backend_mod.time, "perf_counter", lambda: clock["t"])
+    monkeypatch.setattr(backend_mod.time, "sleep", lambda s: slept.append(s))
+    be.step()
+    be.step()
+    # the fake wall clock stands still, so each cycle waits until wall time = sim time
+    assert slept == pytest.approx([1 / 90, 2 / 90], abs=1e-9)
+    clock["t"] += 1.0  # running late: no waiting
+    be.step()
+    assert len(slept) == 2
+
+
+def test_sim_view_builds_the_scene_and_launches_the_viewer(monkeypatch):
+    import mujoco.viewer
+
+    import sim.backend as backend_mod
+    from routing.cli import main
+
+    launched = []
+    monkeypatch.setattr(backend_mod, "require_display", lambda: None)
+    monkeypatch.setattr(mujoco.viewer, "launch", lambda m, d: launched.append((m.nflex, m.nu)))
+    assert main(["sim", "view", "--preset", "tube", "--shape", "random", "--seed", "4"]) == 0
+    assert main(["sim", "view", "--no-robot"]) == 0
+    assert launched == [(1, 14), (1, 0)]
