@@ -100,7 +100,7 @@ def replay_main(args: argparse.Namespace) -> int:
 def bench_configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("seq_dir", metavar="SEQ_DIR", type=Path, nargs="?", default=None,
                         help="sequence folder (default: ../shared/data/gelsight_real/seq0)")
-    parser.add_argument("--repeat", type=int, default=3, help="passes over the sequence (default 3)")
+    parser.add_argument("--repeat", type=int, default=5, help="passes over the sequence (default 5)")
     parser.add_argument("--json", type=Path, metavar="FILE", help="also write the numbers as JSON")
 
 
@@ -128,10 +128,12 @@ def bench(seq_dir: Path, repeat: int = 3, params: TactileParams | None = None) -
             for k, v in e.stage_ms.items():
                 stages.setdefault(k, []).append(v)
     t = np.array(times)
+    best = t.reshape(repeat, len(frames)).min(axis=0) if frames else t
     return {"sequence": str(seq_dir), "frame_pairs": len(frames), "repeat": repeat,
             "median_ms": float(np.median(t)), "p90_ms": float(np.percentile(t, 90)),
             "mean_ms": float(t.mean()), "max_ms": float(t.max()), "target_median_ms": SPEED_TARGET_MS,
             "cpu_median_ms": float(np.median(cpu)),
+            "best_of_repeats_median_ms": float(np.median(best)),
             "slsqp_iterations_mean": float(np.mean(iters)) if iters else 0.0,
             "meets_target": bool(np.median(t) <= SPEED_TARGET_MS),
             "stage_median_ms": {k: float(np.median(v)) for k, v in stages.items()}}
@@ -146,7 +148,8 @@ def bench_main(args: argparse.Namespace) -> int:
           f"median {r['median_ms']:.2f} ms, "
           f"p90 {r['p90_ms']:.2f} ms, max {r['max_ms']:.2f} ms per frame pair "
           f"(target <= {SPEED_TARGET_MS} ms median: {'met' if r['meets_target'] else 'NOT met'})")
-    print(f"  thread CPU time median {r['cpu_median_ms']:.2f} ms (insensitive to other processes' load); "
+    print(f"  less sensitive to other processes' load: thread CPU time median {r['cpu_median_ms']:.2f} ms, "
+          f"median over frames of the best of {r['repeat']} runs {r['best_of_repeats_median_ms']:.2f} ms; "
           f"SLSQP iterations mean {r['slsqp_iterations_mean']:.1f}")
     print("  stage medians: " + ", ".join(f"{k} {v:.3f} ms" for k, v in r["stage_median_ms"].items()))
     if args.json:

@@ -34,7 +34,7 @@ class Gmm1d:
     means: np.ndarray
     sigmas: np.ndarray
     n_iter: int
-    log_likelihood: float
+    log_likelihood: float  # mean per sample at the last E step; NaN when stopping on the threshold
 
     @property
     def background(self) -> int:
@@ -79,7 +79,7 @@ def fit_gmm_1d(values: np.ndarray, init: Gmm1d | None = None, max_iter: int = 10
     else:
         w, m, v = _otsu_init(cnt, c, var_floor)
     prev = -np.inf
-    ll = -np.inf
+    ll = float("nan") if threshold_rule is not None else -np.inf
     it = 0
     prev_thr = np.inf
     for it in range(1, max_iter + 1):  # noqa: B007 - it is reported
@@ -89,7 +89,8 @@ def fit_gmm_1d(values: np.ndarray, init: Gmm1d | None = None, max_iter: int = 10
         expo = np.maximum((-0.5 / v)[:, None] * diff * diff, -300.0)
         p = (w / np.sqrt(2.0 * np.pi * v))[:, None] * np.exp(expo)
         s = p.sum(axis=0) + 1e-300
-        ll = float(cnt @ np.log(s)) / n
+        if threshold_rule is None:
+            ll = float(cnt @ np.log(s)) / n
         resp = p * (cnt / s)
         nk = resp.sum(axis=1) + 1e-12
         w = nk / n
@@ -110,18 +111,21 @@ def fit_gmm_1d(values: np.ndarray, init: Gmm1d | None = None, max_iter: int = 10
 
 def _otsu_init(cnt: np.ndarray, c: np.ndarray, var_floor: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Weights, means, variances of the two sides of Otsu's split of a histogram."""
-    total = cnt.sum()
-    c0 = np.cumsum(cnt)[:-1]
-    s0 = np.cumsum(cnt * c)[:-1]
+    cc = cnt * c
+    c0 = np.cumsum(cnt)
+    s0 = np.cumsum(cc)
+    q0 = np.cumsum(cc * c)
+    total, s_tot, q_tot = float(c0[-1]), float(s0[-1]), float(q0[-1])
+    c0, s0 = c0[:-1], s0[:-1]
     c1 = total - c0
-    m0 = s0 / c0
-    m1 = (float(cnt @ c) - s0) / c1
-    k = int(np.argmax(c0 * c1 * (m0 - m1) ** 2))
-    lo, hi = slice(0, k + 1), slice(k + 1, None)
-    w = np.array([c0[k], c1[k]]) / total
-    m = np.array([m0[k], m1[k]])
-    v = np.array([float(cnt[lo] @ (c[lo] - m[0]) ** 2) / c0[k], float(cnt[hi] @ (c[hi] - m[1]) ** 2) / c1[k]])
-    return w, m, np.maximum(v, var_floor)
+    diff = s0 / c0 - (s_tot - s0) / c1
+    k = int(np.argmax(c0 * c1 * diff * diff))
+    n0, n1 = float(c0[k]), float(c1[k])
+    m0, m1 = float(s0[k]) / n0, (s_tot - float(s0[k])) / n1
+    v0 = float(q0[k]) / n0 - m0 * m0
+    v1 = (q_tot - float(q0[k])) / n1 - m1 * m1
+    return (np.array([n0 / total, n1 / total]), np.array([m0, m1]),
+            np.maximum(np.array([v0, v1]), var_floor))
 
 
 @dataclass(frozen=True)
