@@ -311,10 +311,102 @@ def _lowest_z_capsule_chain(v_s: np.ndarray, r: float, x: np.ndarray, y: np.ndar
     return lowest
 
 
+@dataclass(frozen=True)
+class Solid:
+    """A rigid shape that may press into the gel: ``kind`` "box" (``size`` = half extents, m),
+    "sphere" (``size[0]`` = radius, m) or "plane" (MuJoCo plane: the solid is the half-space
+    below the plane's z = 0, its normal is the pose's z axis); ``pose_w`` 4x4 in the world.
+    Capsules and cylinders are passed as two-vertex cables (a cylinder's flat ends then become
+    round: an approximation)."""
+
+    kind: str
+    pose_w: np.ndarray
+    size: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+SOLID_KINDS = ("box", "plane", "sphere")
+
+
+def _check_solid(solid: Solid, what: str) -> Solid:
+    if not isinstance(solid, Solid):
+        raise TactileError(f"{what}: expected a sim.gelsight.Solid, got {type(solid).__name__}")
+    if solid.kind not in SOLID_KINDS:
+        raise TactileError(f"{what}: unknown kind {solid.kind!r}; valid: {', '.join(SOLID_KINDS)}")
+    _check_pose(solid.pose_w, f"{what} pose")
+    size = np.asarray(solid.size, dtype=float)
+    need = {"box": 3, "sphere": 1, "plane": 0}[solid.kind]
+    if size.shape != (3,) or not np.all(np.isfinite(size)) or np.any(size[:need] <= 0):
+        raise TactileError(f"{what}: size must be 3 finite numbers (m), the first {need} > 0, "
+                           f"got {solid.size!r}")
+    return solid
+
+
+def _lowest_z_box(rot_s: np.ndarray, c_s: np.ndarray, half: np.ndarray, x: np.ndarray, y: np.ndarray,
+                  z_out: np.ndarray) -> float:
+    """Lower ``z_out`` to the entry point of the vertical pixel lines into an oriented box
+    (centre ``c_s``, axes = columns of ``rot_s``, in the sensor frame): slab method."""
+    corners = c_s + (np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)])
+                     * half) @ rot_s.T
+    if corners[:, 2].min() >= 0:
+        return math.inf
+    i0, i1 = _index_range(x, corners[:, 0].min(), corners[:, 0].max())
+    j0, j1 = _index_range(y, corners[:, 1].min(), corners[:, 1].max())
+    if i0 >= i1 or j0 >= j1:
+        return math.inf
+    xs = x[i0:i1, None] - float(c_s[0])
+    ys = y[None, j0:j1] - float(c_s[1])
+    t_in = np.full((i1 - i0, j1 - j0), -np.inf, dtype=np.float32)
+    t_out = np.full_like(t_in, np.inf)
+    for k in range(3):
+        ak = xs * float(rot_s[0, k]) + ys * float(rot_s[1, k]) - float(rot_s[2, k] * c_s[2])
+        bk = float(rot_s[2, k])
+        hk = float(half[k])
+        if abs(bk) < 1e-12:
+            outside = np.abs(ak) > hk
+            t_in[outside] = np.inf
+            continue
+        t1 = (-hk - ak) * (1.0 / bk)
+        t2 = (hk - ak) * (1.0 / bk)
+        np.maximum(t_in, np.minimum(t1, t2), out=t_in)
+        np.minimum(t_out, np.maximum(t1, t2), out=t_out)
+    t_in[t_in > t_out] = np.inf
+    view = z_out[i0:i1, j0:j1]
+    np.minimum(view, t_in, out=view)
+    return float(corners[:, 2].min())
+
+
+def _lowest_z_solid(solid: Solid, pose: np.ndarray, x: np.ndarray, y: np.ndarray,
+                    z_out: np.ndarray) -> float:
+    """Lower ``z_out`` by one solid; returns a lower bound of its lowest point (inf: not near)."""
+    rot, pos = pose[:3, :3], pose[:3, 3]
+    g = np.asarray(solid.pose_w, dtype=float)
+    rot_s = rot.T @ g[:3, :3]
+    c_s = rot.T @ (g[:3, 3] - pos)
+    if solid.kind == "sphere":
+        r = float(solid.size[0])
+        return _lowest_z_capsule_chain(np.stack([c_s, c_s]), r, x, y, z_out)
+    if solid.kind == "box":
+        return _lowest_z_box(rot_s, c_s, np.asarray(solid.size, dtype=float), x, y, z_out)
+    # plane: solid = {p : n . (p - c) <= 0}, n = the plane's z axis in the sensor frame
+    n = rot_s[:, 2]
+    k_xy = float(n[2] * c_s[2] + n[0] * c_s[0] + n[1] * c_s[1])
+    if abs(n[2]) < 1e-9:  # vertical plane: pixel lines entirely inside or outside
+        inside = (n[0] * x[:, None] + n[1] * y[None, :]) <= k_xy
+        z_out[inside] = -np.inf
+        return -math.inf if inside.any() else math.inf
+    t0 = (k_xy - n[0] * x[:, None] - n[1] * y[None, :]) * (1.0 / float(n[2]))
+    if n[2] > 0:  # solid below the plane: every line starts inside it
+        z_out[t0 > -np.inf] = -np.inf
+        return -math.inf
+    np.minimum(z_out, t0.astype(np.float32), out=z_out)
+    return float(t0.min())
+
+
 def _indentation_grid(pose: np.ndarray, cables: Sequence[tuple[np.ndarray, float]], stride: int,
-                      gel_thickness_m: float) -> tuple[np.ndarray, list[np.ndarray], int | None]:
+                      gel_thickness_m: float, solids: Sequence[Solid] = ()
+                      ) -> tuple[np.ndarray, list[np.ndarray], int | None, bool]:
     """(indentation (m, float32, sampled grid), cable vertices in the sensor frame, index of
-    the chain reaching deepest or None when nothing touches)."""
+    the cable reaching deepest or None, whether anything (cable or solid) touches)."""
     rot, pos = pose[:3, :3], pose[:3, 3]
     x, y = _axes(stride)
     z = np.full((x.size, y.size), np.inf, dtype=np.float32)
@@ -326,24 +418,30 @@ def _indentation_grid(pose: np.ndarray, cables: Sequence[tuple[np.ndarray, float
         lowest = _lowest_z_capsule_chain(v_s, r, x, y, z)
         if lowest < 0.0 and -lowest > best:  # lower bound of the chain's lowest point
             best, touching = -lowest, k
-    if touching is None:
-        return np.zeros_like(z), v_s_list, None
+    any_contact = touching is not None
+    for solid in solids:
+        any_contact |= _lowest_z_solid(solid, pose, x, y, z) < 0.0
+    if not any_contact:
+        return np.zeros_like(z), v_s_list, None, False
     np.negative(z, out=z)
     np.clip(z, 0.0, gel_thickness_m, out=z)  # -inf (no surface) clips to 0
-    return z, v_s_list, touching
+    return z, v_s_list, touching, True
 
 
 def indentation_m(pose_sensor_w: np.ndarray, cables: Sequence[Cable], *,
-                  gel_thickness_m: float = 3.0e-3, stride: int = 1) -> np.ndarray:
-    """Gel indentation (m, >= 0, <= gel thickness) by capsule chains, per sampled pixel.
+                  gel_thickness_m: float = 3.0e-3, stride: int = 1,
+                  solids: Sequence[Solid] = ()) -> np.ndarray:
+    """Gel indentation (m, >= 0, <= gel thickness) by capsule chains and solids, per pixel.
 
     ``pose_sensor_w``: 4x4 pose of the sensor frame in the world; ``cables``: sequence of
-    (vertices (N, 3) world m, radius m). Returns (240 // stride, 320 // stride) float32;
-    sample (k, l) is pixel (stride*k + (stride-1)/2, stride*l + (stride-1)/2).
+    (vertices (N, 3) world m, radius m); ``solids``: boxes, spheres, planes (:class:`Solid`).
+    Returns (240 // stride, 320 // stride) float32; sample (k, l) is pixel
+    (stride*k + (stride-1)/2, stride*l + (stride-1)/2).
     """
     pose = _check_pose(pose_sensor_w, "sensor pose")
     checked = [_check_cable(c, f"cable {k}") for k, c in enumerate(cables)]
-    return _indentation_grid(pose, checked, stride, gel_thickness_m)[0]
+    solids = [_check_solid(sd, f"solid {k}") for k, sd in enumerate(solids)]
+    return _indentation_grid(pose, checked, stride, gel_thickness_m, solids)[0]
 
 
 def spread_indentation(pen: np.ndarray, sigma_px: float, gain: float) -> np.ndarray:
@@ -371,11 +469,11 @@ def spread_indentation(pen: np.ndarray, sigma_px: float, gain: float) -> np.ndar
 
 
 def contact_depth(pose_sensor_w: np.ndarray, cables: Sequence[Cable],
-                  params: GelSightParams | None = None) -> np.ndarray:
+                  params: GelSightParams | None = None, solids: Sequence[Solid] = ()) -> np.ndarray:
     """Noise-free depth image (240, 320) float32, depth units: indentation + elastic spread."""
     p = params or GelSightParams()
     s = p.render_stride
-    pen = indentation_m(pose_sensor_w, cables, gel_thickness_m=p.gel_thickness_m, stride=s)
+    pen = indentation_m(pose_sensor_w, cables, gel_thickness_m=p.gel_thickness_m, stride=s, solids=solids)
     pen_u = (pen / DEPTH_UNIT_M).astype(np.float32)
     px_m = GEL_SIZE_M[0] / TACTILE_SHAPE[0] * s
     pen_u = spread_indentation(pen_u, p.spread_sigma_m / px_m, p.spread_gain)
@@ -675,21 +773,25 @@ class GelSightSim:
         """True when a capture is due at backend time ``t_s`` (s)."""
         return self._next_capture is None or t_s >= self._next_capture - 1e-9
 
-    def step(self, t_s: float, geometry: Callable[[], tuple[Sequence[np.ndarray], Sequence[Cable]]]) -> bool:
-        """Advance to ``t_s``; ``geometry()`` -> (two sensor poses in the world, cables) is
-        called only when a capture is due. Returns True when a pair was captured."""
+    def step(self, t_s: float, geometry: Callable[[], tuple]) -> bool:
+        """Advance to ``t_s``; ``geometry()`` -> (two sensor poses in the world, cables) or
+        (poses, cables, solids) is called only when a capture is due. Returns True when a pair
+        was captured."""
         self._now = float(t_s)
         captured = False
         if self.frame_due(t_s):
-            poses, cables = geometry()
-            self._capture(t_s, poses, cables)
+            geo = geometry()
+            if not isinstance(geo, tuple) or len(geo) not in (2, 3):
+                raise TactileError("geometry() must return (poses, cables) or (poses, cables, solids)")
+            self._capture(t_s, *geo)
             captured = True
         self._deliver()
         return captured
 
-    def update(self, t_s: float, poses_sensor_w: Sequence[np.ndarray], cables: Sequence[Cable]) -> bool:
+    def update(self, t_s: float, poses_sensor_w: Sequence[np.ndarray], cables: Sequence[Cable],
+               solids: Sequence[Solid] = ()) -> bool:
         """Like :meth:`step` with the geometry given directly."""
-        return self.step(t_s, lambda: (poses_sensor_w, cables))
+        return self.step(t_s, lambda: (poses_sensor_w, cables, solids))
 
     def frames(self) -> tuple[TactileFrame, TactileFrame]:
         """Newest available pair (sensor 0, sensor 1)."""
@@ -704,18 +806,20 @@ class GelSightSim:
 
     # -- rendering
     def render_pair(self, t_s: float, poses_sensor_w: Sequence[np.ndarray],
-                    cables: Sequence[Cable]) -> tuple[TactileFrame, TactileFrame]:
+                    cables: Sequence[Cable], solids: Sequence[Solid] = ()
+                    ) -> tuple[TactileFrame, TactileFrame]:
         """Render both sensors now (no timing): frames stamped ``t_s``."""
         if len(poses_sensor_w) != 2:
             raise TactileError(f"expected 2 sensor poses (index, thumb), got {len(poses_sensor_w)}")
         t0 = time.perf_counter()
         c0 = time.process_time()
         checked = [_check_cable(c, f"cable {k}") for k, c in enumerate(cables)]
+        solids = [_check_solid(sd, f"solid {k}") for k, sd in enumerate(solids)]
         out = []
         pens = []
         for sensor in (0, 1):
             pose = _check_pose(poses_sensor_w[sensor], f"sensor {sensor} pose")
-            out_frame, peak = self._render_one(sensor, t_s, pose, checked)
+            out_frame, peak = self._render_one(sensor, t_s, pose, checked, solids)
             out.append(out_frame)
             pens.append(peak)
         self.last_indentation_m = (pens[0], pens[1])
@@ -727,11 +831,12 @@ class GelSightSim:
         return out[0], out[1]
 
     def _render_one(self, sensor: int, t_s: float, pose: np.ndarray,
-                    cables: list[tuple[np.ndarray, float]]) -> tuple[TactileFrame, float]:
+                    cables: list[tuple[np.ndarray, float]], solids: Sequence[Solid] = ()
+                    ) -> tuple[TactileFrame, float]:
         p = self.params
         s = p.render_stride
-        pen, v_s_list, touching = _indentation_grid(pose, cables, s, p.gel_thickness_m)
-        peak = float(pen.max()) if touching is not None else 0.0
+        pen, v_s_list, touching, contact = _indentation_grid(pose, cables, s, p.gel_thickness_m, solids)
+        peak = float(pen.max()) if contact else 0.0
         pen_u = pen * np.float32(1.0 / DEPTH_UNIT_M)
         px_m = GEL_SIZE_M[0] / TACTILE_SHAPE[0] * s
         sigma_px = p.spread_sigma_m / px_m
@@ -746,6 +851,7 @@ class GelSightSim:
             depth = depth.copy()
         # shear / markers
         sh = self.shear[sensor]
+        # markers: stick-slip under the cable (solids press but are not tracked for slip)
         sh.update(v_s_list, peak, touching if peak > 0 else None)
         weights = self._marker_weights(sensor, spread, peak / DEPTH_UNIT_M) if peak > 0 else None
         markers = sh.markers_px(weights)
@@ -768,8 +874,9 @@ class GelSightSim:
         w = spread_u.ravel()[idx] * (1.0 / max(0.3 * peak_u, 1e-6))
         return np.minimum(w, 1.0, out=w)
 
-    def _capture(self, t_s: float, poses: Sequence[np.ndarray], cables: Sequence[Cable]) -> None:
-        pair = self.render_pair(t_s, poses, cables)
+    def _capture(self, t_s: float, poses: Sequence[np.ndarray], cables: Sequence[Cable],
+                 solids: Sequence[Solid] = ()) -> None:
+        pair = self.render_pair(t_s, poses, cables, solids)
         if self._next_capture is None:
             early = t_s - self.params.latency_s
             self._current = tuple(replace(f, stamp_s=early) for f in pair)  # type: ignore[assignment]
@@ -788,18 +895,23 @@ class MujocoGelSight:
     ``thumb_tip_center``); the cable
     is the flex named ``cable_flex`` (default ``cable``) (vertices ``data.flexvert_xpos``, radius
     ``model.flex_radius``); the gel thickness is read from the ``index_gel`` geom when the
-    model has it (box half-height x 2). :meth:`update` is cheap when no capture is due.
+    model has it (box half-height x 2). Geoms in contact with a gel geom (``gel_geoms``) at
+    capture time also indent it: boxes, spheres, planes, capsules (cylinders as capsules);
+    meshes and ellipsoids are ignored. :meth:`update` is cheap when no capture is due.
     """
 
     name = "gelsight"
 
     def __init__(self, params: GelSightParams | None = None, seed: int = 0,
-                 cable_flex: str = "cable", sites: tuple[str, str] | None = None) -> None:
+                 cable_flex: str = "cable", sites: tuple[str, str] | None = None,
+                 gel_geoms: tuple[str, str] = ("index_gel", "thumb_gel")) -> None:
         from routing.backend import TIP_FRAMES
 
         self._params_in = params
         self.cable_flex = cable_flex
         self.site_names: tuple[str, str] = tuple(sites) if sites is not None else TIP_FRAMES
+        self.gel_geom_names = tuple(gel_geoms)
+        self._gel_ids: np.ndarray = np.zeros(0, dtype=int)
         self.sim = GelSightSim(params, seed=int(seed))
         self._sites: tuple[int, int] | None = None
         self._flex: tuple[int, int, float] | None = None
@@ -819,16 +931,24 @@ class MujocoGelSight:
                                f"valid: {', '.join(map(str, names)) if names else '(none)'}")
         self._flex = (int(model.flex_vertadr[fid]), int(model.flex_vertnum[fid]),
                       float(model.flex_radius[fid]))
-        if self._params_in is None:
-            try:
-                gel = model.geom("index_gel")
-                self.sim.params = replace(self.sim.params, gel_thickness_m=float(2.0 * gel.size[2]))
-            except KeyError:
-                pass
+        gel_ids = []
+        for name in self.gel_geom_names:
+            gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+            if gid >= 0:
+                gel_ids.append(gid)
+        self._gel_ids = np.array(gel_ids, dtype=int)
+        if self._params_in is None and gel_ids and int(model.geom_type[gel_ids[0]]) == int(
+                mujoco.mjtGeom.mjGEOM_BOX):
+            thickness = float(2.0 * model.geom_size[gel_ids[0]][2])
+            self.sim.params = replace(self.sim.params, gel_thickness_m=thickness)
+        gt = mujoco.mjtGeom
+        self._types = {int(gt.mjGEOM_BOX): "box", int(gt.mjGEOM_SPHERE): "sphere",
+                       int(gt.mjGEOM_PLANE): "plane", int(gt.mjGEOM_CAPSULE): "capsule",
+                       int(gt.mjGEOM_CYLINDER): "capsule"}
         self._sites = sites  # type: ignore[assignment]
         self._model_id = id(model)
 
-    def _geometry(self, model, data) -> tuple[list[np.ndarray], list[Cable]]:
+    def _geometry(self, model, data) -> tuple[list[np.ndarray], list[Cable], list[Solid]]:
         poses = []
         for sid in self._sites:  # type: ignore[union-attr]
             pose = np.eye(4)
@@ -836,7 +956,31 @@ class MujocoGelSight:
             pose[:3, 3] = data.site_xpos[sid]
             poses.append(pose)
         adr, num, radius = self._flex  # type: ignore[misc]
-        return poses, [(data.flexvert_xpos[adr:adr + num].copy(), radius)]
+        cables: list[Cable] = [(data.flexvert_xpos[adr:adr + num].copy(), radius)]
+        solids: list[Solid] = []
+        if data.ncon and self._gel_ids.size:
+            geoms = np.asarray(data.contact.geom)[: data.ncon].reshape(-1, 2)
+            on_gel = np.isin(geoms, self._gel_ids)
+            others = set()
+            for (g0, g1), (a, b) in zip(geoms, on_gel, strict=True):
+                if a and g1 >= 0 and not b:
+                    others.add(int(g1))
+                elif b and g0 >= 0 and not a:
+                    others.add(int(g0))
+            for gid in sorted(others):
+                kind = self._types.get(int(model.geom_type[gid]))
+                if kind is None:  # meshes, ellipsoids, height fields: not rendered
+                    continue
+                pose = np.eye(4)
+                pose[:3, :3] = data.geom_xmat[gid].reshape(3, 3)
+                pose[:3, 3] = data.geom_xpos[gid]
+                size = model.geom_size[gid]
+                if kind == "capsule":  # capsule (cylinder approximated) along its local z
+                    half = pose[:3, 2] * float(size[1])
+                    cables.append((np.stack([pose[:3, 3] - half, pose[:3, 3] + half]), float(size[0])))
+                else:
+                    solids.append(Solid(kind, pose, (float(size[0]), float(size[1]), float(size[2]))))
+        return poses, cables, solids
 
     def update(self, model, data, t_s: float) -> None:
         """Called after every control cycle at simulated time ``t_s`` (s)."""

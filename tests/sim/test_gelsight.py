@@ -19,6 +19,7 @@ from sim.gelsight import (
     GelSightParams,
     GelSightSim,
     MujocoGelSight,
+    Solid,
     background_stats,
     contact_depth,
     indentation_m,
@@ -147,6 +148,77 @@ def test_elastic_spread_keeps_contact_and_adds_a_skirt():
     cols = np.nonzero(raw[120] > 0)[0]
     far = cols.max() + 30
     assert spread[120, far] < 0.05 < spread[120, cols.max() + 3]
+
+
+def _pose(rot: np.ndarray | None = None, pos=(0.0, 0.0, 0.0)) -> np.ndarray:
+    p = np.eye(4)
+    if rot is not None:
+        p[:3, :3] = rot
+    p[:3, 3] = pos
+    return p
+
+
+def test_flat_box_presses_a_uniform_patch_and_a_tilted_edge_a_v():
+    # a 10 mm box covering x > 0 (image rows < 120), 0.4 mm into the gel
+    box = Solid("box", _pose(pos=(0.005, 0.0, 0.005 - 0.4e-3)), (0.005, 0.02, 0.005))
+    pen = indentation_m(np.eye(4), [], solids=[box], stride=1)
+    rows, _ = pixel_xy(np.arange(240), np.zeros(1))
+    assert np.allclose(pen[rows > 1e-4], 0.4e-3, atol=1e-8)
+    assert np.all(pen[rows < -1e-4] == 0)
+    # the same box turned 45 deg about y, its edge 0.4 mm deep at x = 0: depth = 0.4 mm - |x|
+    c, s_ = math.cos(math.pi / 4), math.sin(math.pi / 4)
+    rot = np.array([[c, 0, s_], [0, 1, 0], [-s_, 0, c]])
+    edge = Solid("box", _pose(rot, (0.0, 0.0, 0.005 * math.sqrt(2) - 0.4e-3)), (0.005, 0.02, 0.005))
+    pen = indentation_m(np.eye(4), [], solids=[edge], stride=1)
+    expect = np.clip(0.4e-3 - np.abs(rows), 0, None)
+    assert np.abs(pen[:, 160] - expect).max() < 1e-7
+
+
+def test_sphere_and_plane_solids():
+    ball = Solid("sphere", _pose(pos=(-0.003, 0.002, 0.004 - 0.25e-3)), (0.004, 0, 0))
+    d = contact_depth(np.eye(4), [], GelSightParams(render_stride=1, spread_gain=0.0), solids=[ball])
+    r, c = np.unravel_index(np.argmax(d), d.shape)
+    assert d.max() == pytest.approx(2.5, abs=0.01)
+    assert abs(r - (0.5 + 0.003 / GEL_SIZE_M[0]) * 240) <= 1
+    assert abs(c - (0.5 + 0.002 / GEL_SIZE_M[1]) * 320) <= 1
+    # a plane whose solid side is above the gel (normal -z), tilted 1 deg about y: the solid is
+    # z >= -0.1 mm - x tan(1 deg), i.e. indentation 0.1 mm + x tan(1 deg)
+    a = math.radians(1.0)
+    rot = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]]) @ np.diag(
+        [1.0, -1.0, -1.0])
+    plane = Solid("plane", _pose(rot, (0.0, 0.0, -0.1e-3)))
+    pen = indentation_m(np.eye(4), [], solids=[plane], stride=1)
+    rows, _ = pixel_xy(np.arange(240), np.zeros(1))
+    expect = np.clip(0.1e-3 + rows * math.tan(a), 0, 3e-3)
+    assert pen[:, 100].max() > 0.1e-3 and pen[:, 100].min() == 0.0
+    assert np.abs(pen - expect[:, None]).max() < 1e-7
+    with pytest.raises(TactileError, match="unknown kind 'cone'; valid: box, plane, sphere"):
+        indentation_m(np.eye(4), [], solids=[Solid("cone", np.eye(4), (1, 1, 1))])
+
+
+def test_mujoco_source_renders_geoms_touching_the_gel():
+    xml = """<mujoco><option timestep="0.001" integrator="discrete"/><worldbody>
+      <body name="pad0" pos="0 0 0"><geom name="index_gel" type="box" size="0.00715 0.0093 0.0015"
+        pos="0 0 -0.0015"/><site name="finger0_tip_center"/></body>
+      <body name="pad1" pos="0 0.2 0"><geom name="thumb_gel" type="box" size="0.00715 0.0093 0.0015"
+        pos="0 0 -0.0015"/><site name="thumb_tip_center"/></body>
+      <body name="block" pos="0.003 -0.004 0.0036"><freejoint/>
+        <geom name="block" type="box" size="0.004 0.004 0.004"/></body>
+      <body name="holder" pos="0 0.1 0.05">
+        <flexcomp name="cable" type="grid" dim="1" count="5 1 1" spacing="0.006 1 1" radius="0.002"
+                  mass="0.01"><edge equality="true"/><pin id="0 4"/></flexcomp>
+      </body></worldbody></mujoco>"""
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    src = MujocoGelSight(GelSightParams(noise=False, latency_s=0.0), seed=0)
+    src.update(m, d, 0.0)
+    f0, f1 = src.frames(m, d, 0.0)
+    # the block's bottom is 0.4 mm below the gel surface over x in [-1, 7] mm, y in [-8, 0] mm
+    r, c = int((0.5 - 0.003 / GEL_SIZE_M[0]) * 240), int((0.5 - 0.004 / GEL_SIZE_M[1]) * 320)
+    assert f0.depth[r, c] == pytest.approx(4.0, abs=0.01)
+    assert float(f0.depth[:, 300].max()) < 0.05  # y = +8.8 mm: outside the block (and its skirt)
+    assert float(f1.depth.max()) == 0.0
 
 
 # ------------------------------------------------------------------------------ background
