@@ -263,7 +263,8 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
     sum_i r_i d2r_i/dq2 by the structured secant update of Dennis, Gay and Welsch (1981)
     (this part matters here: the objectives conflict, so r does not vanish at the optimum
     and plain Gauss-Newton converges slowly). Each step minimises that model over the joint
-    box (:func:`box_qp`) and is kept only if C decreases. Stops when an accepted step, or
+    box (:func:`box_qp`) and is kept only if C decreases (a rejected step also resets S to
+    zero, i.e. back to Gauss-Newton). Stops when an accepted step, or
     the model's next step, decreases C by less than ``tol`` * C (default 1e-7), or when no
     descent step is left on the box (first-order optimal). ``iterations`` counts the trial
     points evaluated.
@@ -347,6 +348,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
         else:
             lam *= nu
             nu *= 2.0
+            S = np.zeros((n, n))  # the secant term misled the model: restart from GN
             if lam > 1e16 * scale:
                 status, converged = "converged (damping limit)", True
                 break
