@@ -15,6 +15,7 @@ estimate within the 2 ms budget.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -151,12 +152,17 @@ def contact_threshold(depth: np.ndarray, params: TactileParams,
     return thr, mu, gmm
 
 
+@lru_cache(maxsize=8)
+def _square(k: int) -> np.ndarray:
+    return np.ones((k, k), np.uint8)
+
+
 def clean_mask(raw: np.ndarray, params: TactileParams) -> np.ndarray:
     """Remove small connected regions (8-connectivity), close, and clear the bottom band.
 
-    Works on the bounding box of the foreground padded by the closing size (pixels
-    farther away are zero before and after), which gives the same mask as processing the
-    whole image at a fraction of the cost.
+    The connected components are computed on the bounding box of the foreground padded
+    by the closing size (pixels farther away are zero before and after), which gives the
+    same mask as processing the whole image at a fraction of the cost.
     """
     x, y, w, h = cv2.boundingRect(raw)
     if w == 0 or h == 0:
@@ -169,16 +175,23 @@ def clean_mask(raw: np.ndarray, params: TactileParams) -> np.ndarray:
     crop = np.ascontiguousarray(raw[y0:y1, x0:x1])
     min_area = params.min_region_area_px
     if min_area > 1:
-        _, labels, stats, _ = cv2.connectedComponentsWithStats(crop, connectivity=8, ltype=cv2.CV_16U)
-        small = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] < min_area) + 1
-        for i in small:  # small regions have small bounding boxes: clear them in place
-            bx, by, bw, bh = stats[i, :4]
-            sub = labels[by:by + bh, bx:bx + bw]
-            crop[by:by + bh, bx:bx + bw][sub == i] = 0
-    if k > 1:
-        crop = cv2.morphologyEx(crop, cv2.MORPH_CLOSE, np.ones((k, k), np.uint8))
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(crop, connectivity=8, ltype=cv2.CV_16U)
+        keep = stats[:, cv2.CC_STAT_AREA] >= min_area
+        keep[0] = False
+        if not keep[1:].all():
+            if n <= 256:  # relabel through an 8-bit lookup table
+                lut = np.zeros(256, np.uint8)
+                lut[:n][keep] = 255
+                crop = cv2.LUT(labels.astype(np.uint8), lut)
+            else:
+                for i in np.flatnonzero(~keep[1:]) + 1:  # small regions: small bounding boxes
+                    bx, by, bw, bh = stats[i, :4]
+                    sub = labels[by:by + bh, bx:bx + bw]
+                    crop[by:by + bh, bx:bx + bw][sub == i] = 0
     mask = np.zeros_like(raw)
     mask[y0:y1, x0:x1] = crop
+    if k > 1:  # on the whole image: OpenCV's closing is faster on it than on an unaligned crop
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _square(k))
     band = params.bottom_band_px
     if band > 0:
         mask[-band:, :] = 0

@@ -106,3 +106,15 @@ def test_cropped_cleaning_equals_whole_image_cleaning_on_random_masks():
             raw[:, :3] = 255                            # touching the image border
         assert np.array_equal(clean_mask(raw, prm), _clean_mask_full(raw, prm)), trial
     assert not clean_mask(np.zeros(prm.image_shape, np.uint8), prm).any()
+
+
+def test_cleaning_with_more_than_255_regions_uses_the_slow_path_correctly():
+    from routing.tactile.segmentation import _clean_mask_full
+
+    prm = TactileParams()
+    raw = np.zeros(prm.image_shape, np.uint8)
+    raw[::6, ::6] = 255           # 1600 isolated pixels: > 255 labels
+    raw[:, 100:130] = 255         # one real strip
+    out = clean_mask(raw, prm)
+    assert np.array_equal(out, _clean_mask_full(raw, prm))
+    assert out[:, 105:125].all() and not out[:, 200:].any()
