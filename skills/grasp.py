@@ -155,6 +155,7 @@ class ParallelToV(ControlledSkill):
         self.theta = self.theta0
         self.last_good = None
         self.t_last = self.backend.time_s()
+        self.adjust0 = (ctl.rx_rad, ctl.rz_rad)
 
     def update(self) -> Status:
         prm, ctl = self.params, self.ctl
@@ -172,7 +173,11 @@ class ParallelToV(ControlledSkill):
                 return self._finish(self.last_good)
         self.theta = min(goal, self.theta + np.deg2rad(prm["rate_deg_s"]) * dt) \
             if self.theta < goal else max(goal, self.theta - np.deg2rad(prm["rate_deg_s"]) * dt)
-        ctl.command_v(self.bottom, self.theta, prm["f_grip_n"])
+        w = max(0.0, 1.0 - self.elapsed_s() / 0.5)  # R_adjust back to identity in 0.5 s
+        ctl.command_v(self.bottom, self.theta, prm["f_grip_n"], self.adjust0[0] * w,
+                      self.adjust0[1] * w)
+        if self.elapsed_s() < 0.5:
+            return Status.RUNNING
         if abs(self.theta - goal) < 1e-9 and self.elapsed_s() > 0.3 + abs(goal - self.theta0) / \
                 np.deg2rad(prm["rate_deg_s"]):
             return self._finish(self.theta)
@@ -181,7 +186,7 @@ class ParallelToV(ControlledSkill):
     def _finish(self, theta: float) -> Status:
         theta = float(np.clip(theta, np.deg2rad(self.params["theta_min_deg"]),
                               np.deg2rad(self.params["theta_max_deg"])))
-        self.ctl.command_v(self.bottom, theta, self.params["f_grip_n"])
+        self.ctl.command_v(self.bottom, theta, self.params["f_grip_n"], 0.0, 0.0)
         self._set_output("theta_deg", float(np.rad2deg(theta)))
         self.feedback_message = f"theta {np.rad2deg(theta):.1f} deg"
         return Status.SUCCESS

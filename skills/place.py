@@ -1,0 +1,71 @@
+"""PlaceOnFixture: carry the rigidly grasped cable to a clip and press it into the slot."""
+
+from __future__ import annotations
+
+import numpy as np
+from py_trees.common import Status
+
+from routing.tree.registry import Param, SkillSpec, register_skill
+from skills.base import ControlledSkill, Line
+
+
+@register_skill
+class PlaceOnFixture(ControlledSkill):
+    """Carry the cable (rigid parallel grasp) over a clip, tilt it down into the slot, press."""
+
+    SPEC = SkillSpec(
+        name="PlaceOnFixture",
+        doc="With a rigid grasp (VToParallel), move the grasp point to offset_m beyond the "
+            "clip along the slot direction at carry height, lower to press_height_m while "
+            "tilting the tips by tilt_deg about H's X so that the cable between the grasp "
+            "and the clip slopes down into the slot, hold for press_s.",
+        params=(
+            Param("fixture_m", "vector", unit="m", length=3, doc="slot centre of the clip in W"),
+            Param("slot_direction", "vector", length=3, default=[0.0, 1.0, 0.0],
+                  doc="direction of the slot in W, pointing from the clip to the grasp"),
+            Param("offset_m", "float", unit="m", default=0.03, min=0.0, max=0.2,
+                  doc="grasp point beyond the clip along slot_direction"),
+            Param("carry_height_m", "float", unit="m", default=0.06, min=0.02, max=0.3,
+                  doc="height of the grasp point while carrying"),
+            Param("press_height_m", "float", unit="m", default=0.026, min=0.0, max=0.2,
+                  doc="height of the grasp point when pressing"),
+            Param("tilt_deg", "float", unit="deg", default=30.0, min=-60.0, max=60.0,
+                  doc="rotation of the tips about H's X while pressing"),
+            Param("speed_m_s", "float", unit="m/s", default=0.08, min=0.005, max=0.3,
+                  doc="carry speed"),
+            Param("press_s", "float", unit="s", default=0.5, min=0.0, max=10.0,
+                  doc="time holding the press"),
+        ),
+    )
+
+    def start(self) -> None:
+        prm, ctl = self.params, self.ctl
+        d = np.asarray(prm["slot_direction"], dtype=float)
+        d = d / max(np.linalg.norm(d), 1e-9)
+        fx = np.asarray(prm["fixture_m"], dtype=float)
+        above = fx + prm["offset_m"] * d
+        self.above = np.array([above[0], above[1], prm["carry_height_m"]])
+        self.press = np.array([above[0], above[1], prm["press_height_m"]])
+        p0 = ctl.grip_point_w if ctl.grip_point_w is not None else ctl.centre_w()
+        self.lines = [Line(p0, self.above, prm["speed_m_s"]),
+                      Line(self.above, self.press, 0.5 * prm["speed_m_s"])]
+        self.k = 0
+        self.t_seg = self.backend.time_s()
+        self.rx0 = ctl.rx_rad
+
+    def update(self) -> Status:
+        prm, ctl = self.params, self.ctl
+        t = self.backend.time_s() - self.t_seg + self.backend.control_period_s
+        if self.k < len(self.lines):
+            line = self.lines[self.k]
+            rx = self.rx0
+            if self.k == 1:
+                u = min(1.0, t / max(line.duration_s, 1e-6))
+                rx = self.rx0 + u * (np.deg2rad(prm["tilt_deg"]) - self.rx0)
+            ctl.command_parallel(line.at(t), ctl.gap_m, rx_rad=rx)
+            if line.done(t):
+                self.k += 1
+                self.t_seg = self.backend.time_s()
+            return Status.RUNNING
+        ctl.hold()
+        return Status.SUCCESS if t >= prm["press_s"] else Status.RUNNING

@@ -1,0 +1,40 @@
+version: 1
+name: cable_routing
+description: >
+  The paper's simplified cable routing (Fig. 10): robust grasp beside the raised clamp
+  (fixture 1), follow along +y to a position, switch to a rigid grasp, place the cable on
+  clip_b (fixture 2), switch back to following and follow along a second direction.
+data:
+  points:
+    grasp_guess: [0.40, -0.41, 0.048]
+    follow_to: [0.40, -0.10, 0.036]
+    clip_b: [0.45, -0.16, 0.0]
+  constants:
+    speed: 0.05
+scene:
+  cable: {preset: usb, length_m: 1.0}
+  clamp: {position_m: [0.40, -0.45], yaw_rad: 1.5708, height_m: 0.05}
+  fixtures:
+    - {name: clip_b, position_m: [0.45, -0.16], yaw_rad: 1.5708}
+success:
+  - seated_fixtures contains clip_b
+  - cable_between_pads == true
+  - grasp_arc_length_max_m >= 0.55
+run:
+  max_time_s: 60
+tree:
+  sequence:
+    - skill: RobustGrasp
+      params: {point_m: $points.grasp_guess}
+    - skill: ParallelToV
+    - skill: FollowWhileHolding
+      name: follow_to_position
+      params: {direction: [0, 1, 0], speed_m_s: $constants.speed, target_m: $points.follow_to}
+    - skill: VToParallel
+    - skill: PlaceOnFixture
+      params: {fixture_m: $points.clip_b, slot_direction: [0, 1, 0]}
+    - skill: ParallelToV
+      name: back_to_v
+    - skill: FollowWhileHolding
+      name: follow_second_direction
+      params: {direction: [0, 1, 0.15], speed_m_s: $constants.speed, distance_m: 0.2}
