@@ -284,6 +284,8 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
     lam_min = 1e-14 * scale
     nu = 2.0
     S = np.zeros((n, n))
+    no_fixed = np.zeros(n, dtype=bool)
+    was_fixed = no_fixed
     status, converged = "max_iter", False
     it = 0
     while it < max_iter:
@@ -292,12 +294,13 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
             status, converged = "converged (zero cost)", True
             break
         B = H + S
-        # guess of the active set: joints at a bound whose gradient points out of the box
+        # guess of the active set: joints at a bound whose gradient points out of the box,
+        # or that the previous step's box QP kept at the bound
         at_lo = q <= lo
         at_hi = q >= hi
         any_fixed = False
         if _nnz(at_lo) or _nnz(at_hi):
-            fixed = (at_lo & (g > 0.0)) | (at_hi & (g < 0.0))
+            fixed = (at_lo & (g > 0.0)) | (at_hi & (g < 0.0)) | ((at_lo | at_hi) & was_fixed)
             any_fixed = _nnz(fixed) > 0
         rhs = -g
         if any_fixed:
@@ -324,6 +327,9 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
             dq = box_qp(M, g, lo - q, hi - q, x_start=dq)
             q_new = _clip(q + dq, lo, hi)  # guard against rounding at the bounds
             dq = q_new - q
+            step_fixed = (q_new <= lo) | (q_new >= hi)
+        else:
+            step_fixed = fixed if any_fixed else no_fixed
         pred = -float(g.dot(dq)) - 0.5 * float(dq.dot(B.dot(dq)))
         if not pred > 0.0:  # no descent direction left on the box: first-order optimal
             status, converged, it = "converged (no descent step)", True, it - 1
@@ -339,6 +345,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
             S = _structured_secant(S, dq, g_new - g, (A_new - A).T.dot(r_new))
             decrease = cost - cost_new
             q, cost, r, A, g = q_new, cost_new, r_new, A_new, g_new
+            was_fixed = step_fixed
             H = A.T.dot(A)
             lam = max(lam * max(LM_DECREASE, 1.0 - (2.0 * rho - 1.0) ** 3), lam_min)
             nu = 2.0
