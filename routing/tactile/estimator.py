@@ -1,6 +1,6 @@
 """Per-frame in-hand 3-D DLO pose estimation from two GelSight Minis (paper Sec. III-B).
 
-:class:`TactileEstimator` keeps the warm start (previous line fit and GMMs) between frames;
+:class:`TactileEstimator` keeps the warm start (the previous line fit) between frames;
 ``estimate`` takes the two depth images (sensor depth units), the 4x4 pose of sensor 1 in
 sensor 0 (from the hand FK) and optional markers, and returns a :class:`TactileEstimate`
 in sensor 0's frame. It reads no files and is fast enough for a 25 Hz loop.
@@ -240,6 +240,16 @@ class TactileEstimator:
                                    time_ms=(time.perf_counter() - t_start) * 1e3, **common)
 
         fit = fit_line(pts0, pts1, prm, theta0_mm=self._theta_mm)
+        if not fit.success and self._theta_mm is not None:
+            fit = fit_line(pts0, pts1, prm)   # the warm start may be far off: retry cold
+        if not fit.success:
+            self._theta_mm = None
+            stages["line_fit"] = time.perf_counter() - t_contact
+            _to_ms(stages)
+            why = f"line fit did not converge (SLSQP: {fit.message})"
+            return TactileEstimate(good_contact=False, reason=why, axis=None, point=None, radius_m=None,
+                                   pose=None, delta_p_m=None, points1_in_0_m=pts1, fit=fit,
+                                   time_ms=(time.perf_counter() - t_start) * 1e3, **common)
         self._theta_mm = fit.theta_mm
         pose6 = pose_at_x0(fit.axis, fit.point)
         stages["line_fit"] = time.perf_counter() - t_contact

@@ -164,3 +164,25 @@ def test_bad_pose_and_markers_raise_named_errors():
 def test_bad_parameters_are_named(field, value, words):
     with pytest.raises(ConfigError, match=words):
         TactileParams(**{field: value})
+
+
+def test_a_line_fit_that_does_not_converge_is_not_reported_as_good(monkeypatch):
+    import routing.tactile.estimator as est_mod
+
+    real = est_mod.fit_line
+    calls = []
+
+    def capped(*args, **kwargs):
+        calls.append(kwargs.get("theta0_mm") is not None)
+        return real(*args, **{**kwargs, "max_iter": 1})
+
+    d0, d1 = _good_pair()
+    est = TactileEstimator()
+    est._theta_mm = np.array([0.9, 0.4, 0.1, 0.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0])  # a poor warm start
+    monkeypatch.setattr(est_mod, "fit_line", capped)
+    e = est.estimate(d0, d1, POSE)
+    assert calls == [True, False]          # warm, then one cold retry
+    assert not e.good_contact and "line fit did not converge" in e.reason
+    assert est._theta_mm is None
+    monkeypatch.setattr(est_mod, "fit_line", real)
+    assert est.estimate(d0, d1, POSE).good_contact
