@@ -254,3 +254,25 @@ def test_table1_harness_rejects_bad_options_and_reads_hand_results(repo_root, ca
     assert summary["following_length_m"]["mean"] == pytest.approx(0.8)
     md = table1.table_markdown({"straight": {"hand": summary}}, ("hand",), ("straight",))
     assert "| Straight | Follow. length (m) ↑ | 0.80 (1) |" in md
+    pending = table1.summarise([{"status": "pending", "reason": "no skill"}])
+    assert table1._cell(pending, "following_length_m") == "pending"
+
+
+def test_table1_hand_tree_gets_the_trial_scene_and_speed(repo_root, tmp_path):
+    import yaml
+
+    sys.path.insert(0, str(repo_root / "examples" / "experiments"))
+    try:
+        import table1
+    finally:
+        sys.path.pop(0)
+    tree = tmp_path / "tree.yaml"
+    tree.write_text("version: 1\nname: t\ndata: {constants: {speed: 0.05, distance: 0.5}}\n"
+                    "scene: {cable: {preset: usb, length_m: 1.0}}\nrun: {max_time_s: 40}\n"
+                    "tree: {skill: Wait}\n", encoding="utf-8")
+    data = yaml.safe_load(table1._hand_tree_text(tree, "curved", 3, 0.025, 1.0))
+    assert data["scene"]["cable"]["shape"] == "random"
+    assert data["scene"]["cable"]["seed"] == 3
+    assert data["scene"]["cable"]["length_m"] == pytest.approx(1.2)
+    assert data["data"]["constants"] == {"speed": 0.025, "distance": 1.0}
+    assert data["run"]["max_time_s"] == pytest.approx(70.0)
