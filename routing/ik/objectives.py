@@ -146,6 +146,10 @@ class Objective(ABC):
     @weight.setter
     def weight(self, value: object) -> None:
         self._weight = check_weight(value, self.dim, f"{self.name}.weight")
+        self._weight_changed()
+
+    def _weight_changed(self) -> None:  # noqa: B027 - optional hook
+        """Hook for subclasses (e.g. to skip Jacobian blocks of zero weight)."""
 
     @abstractmethod
     def evaluate(self, state: KinematicState, jacobian: bool
@@ -165,10 +169,20 @@ class Objective(ABC):
         return f"{type(self).__name__}(name={self.name!r}, weight={self._weight.tolist()})"
 
 
-class FramePoseInWorld(Objective):
-    """Pose of a frame (position taken at ``point_in_frame``) in W; 6-D error."""
+class _PoseObjective(Objective):
+    """Shared part of the 6-D pose objectives: Jacobian blocks of zero weight are skipped
+    (left at zero; they do not enter the cost), the error is always complete."""
 
     dim = 6
+    _pos = _rot = True
+
+    def _weight_changed(self) -> None:
+        self._pos = bool(np.count_nonzero(self._weight[:3]))
+        self._rot = bool(np.count_nonzero(self._weight[3:]))
+
+
+class FramePoseInWorld(_PoseObjective):
+    """Pose of a frame (position taken at ``point_in_frame``) in W; 6-D error."""
 
     def __init__(
         self,
@@ -201,8 +215,14 @@ class FramePoseInWorld(Objective):
         if not jacobian:
             return e, None
         out = np.empty((6, state.q.shape[0]))
-        np.negative(state.point_jacobian(f, self.point), out=out[:3])
-        out[3:] = rotation_error_jacobian(E, state.jacobian(f)[3:])
+        if self._pos:
+            np.negative(state.point_jacobian(f, self.point), out=out[:3])
+        else:
+            out[:3] = 0.0
+        if self._rot:
+            out[3:] = rotation_error_jacobian(E, state.jacobian(f)[3:])
+        else:
+            out[3:] = 0.0
         return e, out
 
 
@@ -223,10 +243,8 @@ class HandPoseInWorld(FramePoseInWorld):
         super().__init__(hand, target, weight, None, name or "hand_in_world")
 
 
-class FramePoseInFrame(Objective):
+class FramePoseInFrame(_PoseObjective):
     """Pose of ``frame`` (position at ``point_in_frame``) expressed in frame ``reference``."""
-
-    dim = 6
 
     def __init__(
         self,
@@ -264,8 +282,14 @@ class FramePoseInFrame(Objective):
         if not jacobian:
             return e, None
         out = np.empty((6, state.q.shape[0]))
-        np.negative(state.point_jacobian_in(f, h, self.point), out=out[:3])
-        out[3:] = rotation_error_jacobian(E, state.angular_jacobian_in(f, h))
+        if self._pos:
+            np.negative(state.point_jacobian_in(f, h, self.point), out=out[:3])
+        else:
+            out[:3] = 0.0
+        if self._rot:
+            out[3:] = rotation_error_jacobian(E, state.angular_jacobian_in(f, h))
+        else:
+            out[3:] = 0.0
         return e, out
 
 

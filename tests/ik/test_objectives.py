@@ -92,6 +92,23 @@ def test_pose_error_definition_matches_paper(kin):
     np.testing.assert_allclose(e, [0.01, -0.02, 0.03, 0, 0, 0.1], atol=1e-12)
 
 
+def test_zero_weight_blocks_skip_jacobian_not_error(kin):
+    """A zero-weight block has zero Jacobian rows (it is not in the cost), but the error
+    reported for it is still the true one."""
+    qm = kin.to_model_q(INITIAL_Q_RAD)
+    T = _random_pose(np.random.default_rng(9))
+    full = TipPoseInHand("index", T, np.ones(6)).evaluate(kin.state(qm, True), True)
+    pos_only = TipPoseInHand("index", T, [1, 1, 1, 0, 0, 0]).evaluate(kin.state(qm, True), True)
+    np.testing.assert_allclose(pos_only[0], full[0])
+    assert np.all(pos_only[1][3:] == 0.0) and np.abs(full[1][3:]).max() > 0.1
+    np.testing.assert_allclose(pos_only[1][:3], full[1][:3])
+    obj = TipPoseInWorld("thumb", T, [0, 0, 0, 1, 1, 1])
+    e, J = obj.evaluate(kin.state(qm, True), True)
+    assert np.all(J[:3] == 0.0) and np.abs(e[:3]).max() > 0.01
+    obj.weight = np.ones(6)  # re-weighting turns the block back on
+    assert np.abs(obj.evaluate(kin.state(qm, True), True)[1][:3]).max() > 0.01
+
+
 def test_hand_frame_objectives_ignore_the_arm(kin):
     """Tip poses in H and the relative tip position depend on finger joints only."""
     rng = np.random.default_rng(5)
