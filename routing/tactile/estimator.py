@@ -19,7 +19,7 @@ from routing.errors import TactileError
 from routing.tactile.geometry import check_pose, depth_to_points, pose_at_x0, transform_points
 from routing.tactile.linefit import LineFit, elongation, fit_line
 from routing.tactile.params import TactileParams
-from routing.tactile.segmentation import Segmentation, segment_contact
+from routing.tactile.segmentation import Segmentation, _square, segment_contact
 
 _FLOAT_KINDS = "f"
 #: Above this fraction of contact pixels the GMM's premise (the non-contact gel is the
@@ -131,13 +131,7 @@ def marker_shear_mm(markers_px: np.ndarray, markers_init_px: np.ndarray, mask: n
                            "expected the same (M, 2)")
     k = max(params.closing_size_px, 1)
     rows, cols = params.image_shape
-    x, y, w, h = cv2.boundingRect(mask)
-    if w == 0:
-        return np.zeros(2)
-    # dilate only around the contact (same result as dilating the whole mask)
-    y0, y1, x0, x1 = max(y - k, 0), min(y + h + k, rows), max(x - k, 0), min(x + w + k, cols)
-    dil = np.zeros_like(mask)
-    dil[y0:y1, x0:x1] = cv2.dilate(np.ascontiguousarray(mask[y0:y1, x0:x1]), np.ones((k, k), np.uint8))
+    dil = cv2.dilate(mask, _square(k))
     disp = markers_px - markers_init_px
     ok = np.isfinite(disp).all(axis=1)     # a lost marker (NaN) does not count
     if not ok.all():

@@ -118,3 +118,4 @@ def test_cleaning_with_more_than_255_regions_uses_the_slow_path_correctly():
     out = clean_mask(raw, prm)
     assert np.array_equal(out, _clean_mask_full(raw, prm))
     assert out[:, 105:125].all() and not out[:, 200:].any()
+
