@@ -2,8 +2,8 @@
 
 For every step of both experiments (Sec. IV-A), each method solves the step warm-started
 from its own previous solution; ``ms`` is the median wall time of ``--repeats`` solves of
-that step from the same warm start (``ms_min``: the fastest of them, less sensitive to other
-processes on the machine). JSON output (one object):
+that step from the same warm start (``ms_min``: the fastest of them; ``cpu_ms``: median CPU time of
+this process; both less sensitive to other jobs on the machine). JSON output (one object):
 
     {"method": "fast", "model": "...", "repeats": N,
      "global_rotation": {"ms": [5], "weighted_error": [5], "iterations": [5], ...},
@@ -57,6 +57,7 @@ def _entry(run: TaskRun) -> dict[str, Any]:
         "angle_deg": list(ANGLES[run.task]),
         "ms": [round(t, 4) for t in run.ms],
         "ms_min": [round(t, 4) for t in run.ms_min],
+        "cpu_ms": [round(t, 4) for t in run.cpu_ms],
         "weighted_error": [float(f"{e:.8g}") for e in run.weighted_error],
         "iterations": run.iterations,
         "converged": [r.converged for r in run.results],

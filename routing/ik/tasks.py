@@ -155,6 +155,7 @@ class TaskRun:
     results: list[IKResult] = field(default_factory=list)
     ms: list[float] = field(default_factory=list)
     ms_min: list[float] = field(default_factory=list)
+    cpu_ms: list[float] = field(default_factory=list)
     grip_angle_deg: list[float] = field(default_factory=list)
     relative_tip_error_m: list[float] = field(default_factory=list)
 
@@ -172,7 +173,8 @@ def run_task(kin: RobotKinematics, task: str, method: str = "fast", repeats: int
     """Run one experiment: solve every step warm-started from the previous solution.
 
     ``repeats`` > 0 also times each step: median (``ms``) and minimum (``ms_min``) wall
-    time of that many solves of the step from the same warm start, ms.
+    time, and median CPU time of this process (``cpu_ms``), of that many solves of the step
+    from the same warm start, ms.
     ``authors_bounds`` narrows joint "0" to +-pi/4 as the authors' code does.
     """
     if task not in STEP_BUILDERS:
@@ -185,13 +187,15 @@ def run_task(kin: RobotKinematics, task: str, method: str = "fast", repeats: int
     for objectives in steps:
         res = solve(kin, q, objectives, method=method, bounds=bounds)
         if repeats > 0:
-            times = []
+            times, cpu = [], []
             for _ in range(repeats):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 solve(kin, q, objectives, method=method, bounds=bounds)
                 times.append(time.perf_counter() - t0)
+                cpu.append(time.process_time() - c0)
             run.ms.append(1e3 * float(np.median(times)))
             run.ms_min.append(1e3 * float(np.min(times)))
+            run.cpu_ms.append(1e3 * float(np.median(cpu)))
         run.results.append(res)
         rel = next(e for o, e in zip(objectives, res.errors, strict=True)
                    if isinstance(o, RelativeTipPositionInHand))
