@@ -110,8 +110,8 @@ def format_table(result: dict[str, Any]) -> str:
         for m in methods:
             e = result[task] if m == method else result[m][task]
             if e["ms"]:
-                med.append(f"{m} {np.median(e['ms']):.3f} ms")
-        lines.append("median over steps: " + ", ".join(med))
+                med.append(f"{m} {np.median(e['ms']):.3f} ms (CPU {np.median(e['cpu_ms']):.3f})")
+        lines.append("median over steps, wall (CPU): " + ", ".join(med))
     return "\n".join(lines)
 
 
