@@ -15,6 +15,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from routing.backend import TactileFrame
 from routing.errors import TactileError
 from routing.tactile.geometry import check_pose, depth_to_points, pose_at_x0, transform_points
 from routing.tactile.linefit import LineFit, elongation, fit_line
@@ -164,6 +165,24 @@ class TactileEstimator:
     def __init__(self, params: TactileParams | None = None) -> None:
         self.params = params if params is not None else TactileParams()
         self._theta_mm: np.ndarray | None = None
+
+    def estimate_frames(self, frame0: TactileFrame, frame1: TactileFrame,
+                        pose_1_in_0: np.ndarray) -> TactileEstimate:
+        """:meth:`estimate` from two :class:`routing.backend.TactileFrame` (sensor 0, sensor 1)."""
+        for k, fr in enumerate((frame0, frame1)):
+            if not isinstance(fr, TactileFrame):
+                raise TactileError(f"frame{k}: expected a routing.backend.TactileFrame, "
+                                   f"got {type(fr).__name__}")
+            if fr.sensor != k:
+                raise TactileError(f"frame{k}: is the frame of sensor {fr.sensor}; "
+                                   "pass sensor 0 then sensor 1")
+
+        def marks(fr: TactileFrame) -> tuple[np.ndarray, np.ndarray] | None:
+            if fr.marker_px is None or fr.marker_init_px is None:
+                return None
+            return fr.marker_px, fr.marker_init_px
+
+        return self.estimate(frame0.depth, frame1.depth, pose_1_in_0, marks(frame0), marks(frame1))
 
     def reset(self) -> None:
         """Forget the line fit's warm start (e.g. after the cable was released)."""

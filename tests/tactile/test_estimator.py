@@ -186,3 +186,18 @@ def test_a_line_fit_that_does_not_converge_is_not_reported_as_good(monkeypatch):
     assert est._theta_mm is None
     monkeypatch.setattr(est_mod, "fit_line", real)
     assert est.estimate(d0, d1, POSE).good_contact
+
+
+def test_estimate_frames_takes_backend_tactile_frames():
+    from routing.backend import TactileFrame
+
+    d0, d1 = _good_pair()
+    init = np.array([[160.0, 120.0], [10.0, 10.0]])
+    f0 = TactileFrame(sensor=0, depth=d0, stamp_s=0.0, marker_px=init + [2.0, 0.0], marker_init_px=init)
+    f1 = TactileFrame(sensor=1, depth=d1, stamp_s=0.0)
+    e = TactileEstimator().estimate_frames(f0, f1, POSE)
+    assert e.good_contact
+    assert e.shear_mm[0][1] == pytest.approx(2.0 * 18.6 / 320)   # only the marker on the cable
+    assert e.shear_mm[1] is None
+    with pytest.raises(TactileError, match="sensor 1; pass sensor 0 then sensor 1"):
+        TactileEstimator().estimate_frames(f1, f0, POSE)
