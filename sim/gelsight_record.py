@@ -57,7 +57,7 @@ class RecordPreset:
     lateral_m: float = 2.5e-3
     axial_m: float = 1.5e-3
     misalign_mm: float = 0.5
-    misalign_deg: tuple[float, float, float] = (0.5, 0.5, 3.0)
+    misalign_deg: tuple[float, float, float] = (2.0, 1.0, 3.0)
     young_pa: float = 2e7
     friction: float = 0.8
 
