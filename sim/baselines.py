@@ -369,11 +369,10 @@ def run_episode(sim: Any, follower: Follower, truth: Any, *, speed_m_s: float = 
         sim.command_tcp_pose(pose)
         sim.command_grip_force(force)
         sim.step()
-        held = truth._held
-        if len(held) >= need and not any(held[-need:]):
+        if truth.held_in_last(need) is False:
             stop = "lost"
             break
-        s_now = truth._s[-1]
+        s_now = truth.last_arc_m
         if s0 is not None and math.isfinite(s_now) and s_now - s0 >= max_length_m:
             stop = "length"
             break

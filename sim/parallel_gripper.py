@@ -498,6 +498,18 @@ class GripperGroundTruth:
         self._lat.append(float(self.lateral_w @ (p - self.start_tcp_w)))
         self._t.append(t_s)
 
+    def held_in_last(self, n_cycles: int) -> bool | None:
+        """Whether the cable was between the pads in any of the last ``n_cycles`` observed
+        cycles; None before ``n_cycles`` cycles were observed."""
+        if len(self._held) < n_cycles:
+            return None
+        return any(self._held[-n_cycles:])
+
+    @property
+    def last_arc_m(self) -> float:
+        """Held arc length (m) at the last observed cycle; NaN when not held."""
+        return self._s[-1] if self._s else math.nan
+
     def first_loss_index(self, grace_s: float = 0.2) -> int | None:
         """Index of the first cycle of the first run of "not between the pads" lasting at
         least ``grace_s`` (the cable is lost), or None."""

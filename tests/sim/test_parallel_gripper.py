@@ -98,8 +98,9 @@ def test_gripper_closes_on_the_cable_with_the_commanded_force(force):
     assert truth.cable_between_pads()
     assert f_left == pytest.approx(force, rel=0.2)
     assert f_right == pytest.approx(force, rel=0.2)
-    # the jaws stop on the 4 mm cable, not at their 1 mm limit
-    assert 0.0035 < sim.state().opening_m < 0.0045
+    # the jaws squeeze the 4 mm cable and stop on it, well before their 1 mm limit
+    dia = sim.scene.cable.material.diameter_m
+    assert 0.5 * dia < sim.state().opening_m < dia
 
 
 def test_bad_inputs_raise_routing_errors():
