@@ -489,3 +489,38 @@ def test_project_estimator_on_full_default_length_sequences(tmp_path, preset):
 
 def test_depth_units_constant():
     assert DEPTH_UNIT_M == 1e-4
+
+
+def test_backend_frames_show_the_cable_when_the_sensor_frames_press_it():
+    """Robot world: move both sensor sites into a 30 deg V around the cable, 0.3 mm into it (the
+    physics does not see sites, the renderer does): both images show a ~3-unit stripe along the
+    image rows (the cable runs along the pads' x axis)."""
+    from routing.backend import TIP_FRAMES
+    from sim.backend import create
+    from sim.cable import v_pads_frames
+
+    be = create().backend
+    m, d = be.model, be.data
+    fid = be.world.flex_id
+    verts = d.flexvert_xpos[m.flex_vertadr[fid]:m.flex_vertadr[fid] + m.flex_vertnum[fid]]
+    i = len(verts) // 2
+    tangent = verts[i + 1] - verts[i - 1]
+    radius = float(m.flex_radius[fid])
+    poses = v_pads_frames(verts[i], math.radians(30), radius, axis_yaw_rad=math.atan2(tangent[1], tangent[0]))
+    for name, pose in zip(TIP_FRAMES, poses, strict=True):
+        sid = m.site(name).id
+        body = m.site_bodyid[sid]
+        rb, pb = d.xmat[body].reshape(3, 3), d.xpos[body]
+        target = pose[:3, 3] + pose[:3, 2] * 0.3e-3  # gel surface 0.3 mm into the cable
+        m.site_pos[sid] = rb.T @ (target - pb)
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, (rb.T @ pose[:3, :3]).ravel())
+        m.site_quat[sid] = q
+    mujoco.mj_forward(m, d)
+    for _ in range(12):
+        be.step()
+    for f in be.tactile():
+        depth = f.depth
+        assert float(depth.max() - np.median(depth)) == pytest.approx(3.0, abs=0.8)
+        cols = np.argmax(depth[40:200:20], axis=1)
+        assert np.ptp(cols) <= 12  # a stripe along the rows, not across them
