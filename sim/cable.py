@@ -8,7 +8,8 @@ the clamp pose. The rest shape is the initial shape, so a "random" cable keeps i
 
 Contact: the cable has contact priority 1, so *its* friction (the preset's) and the
 solref/solimp below apply to all of its contacts (gel pads, table, fixtures with lower
-priority). Values tuned with the V-drag test (tests/sim/test_cable.py).
+priority). Values tuned with the V-drag test (tests/sim/test_cable.py) and the gel
+indentation under load (docs/scene.md "Gel softness": 0.5 mm at 1.2 N, like a GelSight Mini).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from routing.scene import CableConfig, ClampConfig, SceneConfig, TableConfig
 
 #: Contact parameters of every cable contact (the cable has the highest priority but fixtures).
 CABLE_SOLREF: tuple[float, float] = (0.004, 1.0)
-CABLE_SOLIMP: tuple[float, float, float] = (0.99, 0.998, 0.0005)
+CABLE_SOLIMP: tuple[float, float, float] = (0.95, 0.99, 0.001)
 CABLE_CONDIM = 3
 CABLE_PRIORITY = 1
 #: Stretch constraint of the rod's edges (timeconst s, damping ratio).
