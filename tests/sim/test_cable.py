@@ -163,3 +163,24 @@ def test_v_drag_detects_a_cable_that_leaves_the_pads():
     # lying on the table above the pads: the check must see it
     res = _drag(0.10, distance_m=0.06, direction=(0.0, 0.0, -1.0))
     assert res["outside"] > 0, res
+
+
+def test_gel_indentation_under_load_is_like_a_gelsight():
+    """A 20 g gel pad on a vertical slide pressed onto the lying usb cable: indentation
+    (contact penetration) grows with the force and is ~0.5 mm at 1.2 N (docs/scene.md)."""
+    pad = ('<body name="pad" pos="0.4 -0.25 0.006"><joint name="pz" type="slide" axis="0 0 1"/>'
+           '<geom name="gel" type="box" size="0.00715 0.0093 0.0015" mass="0.02"/></body>')
+    world = build_world(parse_scene({"cable": {"length_m": 0.6}}), robot=False,
+                        extra_worldbody=pad)
+    model, data = world.model, world.make_data()
+    body, gel = model.body("pad").id, model.geom("gel").id
+    depth_mm = []
+    for force in (0.5, 1.0, 2.0):  # + the pad's weight 0.196 N
+        data.xfrc_applied[body, 2] = -force
+        for _ in range(int(0.6 / model.opt.timestep)):
+            mujoco.mj_step(model, data)
+        depth_mm.append(1e3 * max(-c.dist for c in data.contact[:data.ncon]
+                                  if gel in (c.geom[0], c.geom[1])))
+    assert depth_mm[0] < depth_mm[1] < depth_mm[2]
+    assert 0.3 <= depth_mm[1] <= 0.8, depth_mm  # 1.2 N
+    assert depth_mm[2] < 1.2, depth_mm  # far from the 3 mm gel / 2 mm radius: no tunnelling
