@@ -9,9 +9,10 @@ gel surface is the plane z = 0 of the sensor frame, the gel body is at z < 0.
 
 Pipeline of one frame (docs/gelsight.md gives the measurements behind each choice):
 
-1. :func:`indentation_m`: analytic lowest point of the cable's capsule chain over each pixel
-   (exact capsule/vertical-line intersection, vectorised over the pixel grid), clipped to
-   [0, gel thickness]. Computed on a grid of every ``render_stride`` pixels.
+1. :func:`indentation_m`: analytic lowest point of the cable's capsule chain (and of any
+   box / sphere / plane :class:`Solid`) over each pixel (exact vertical-line intersections,
+   vectorised over the pixel grid), clipped to [0, gel thickness]. Computed on a grid of
+   every ``render_stride`` pixels.
 2. :func:`spread_indentation`: elastic spread of the gel, ``max(p, gain * G_sigma * p)``: the
    gel conforms to the indenter inside the contact and falls off over ``spread_sigma_m``
    (sized to the gel) outside it.
@@ -22,8 +23,9 @@ Pipeline of one frame (docs/gelsight.md gives the measurements behind each choic
    under the cable (material point tracking with a slip limit).
 5. :class:`GelSightSim`: 25 frames/s capture and a configurable latency (default 70 ms).
 
-Nothing here imports MuJoCo: inputs are sensor poses (4x4, world) and cable vertex chains
-((N, 3) world, m) with a radius (m).
+The renderer needs no MuJoCo: inputs are sensor poses (4x4, world) and cable vertex chains
+((N, 3) world, m) with a radius (m). :class:`MujocoGelSight` adapts it to the sim backend's
+tactile seam (reads sites, the cable flex and the geoms touching the gels from model/data).
 """
 
 from __future__ import annotations
@@ -768,6 +770,14 @@ class GelSightSim:
         self.last_indentation_m: tuple[float, float] = (0.0, 0.0)
         self._marker_idx: list[np.ndarray | None] = [None, None]
 
+    def reset(self) -> None:
+        """Forget the capture schedule, pending frames and the shear state (new episode)."""
+        self._next_capture = None
+        self._queue.clear()
+        self._current = None
+        for sh in self.shear:
+            sh.reset()
+
     # -- timing
     def frame_due(self, t_s: float) -> bool:
         """True when a capture is due at backend time ``t_s`` (s)."""
@@ -776,7 +786,9 @@ class GelSightSim:
     def step(self, t_s: float, geometry: Callable[[], tuple]) -> bool:
         """Advance to ``t_s``; ``geometry()`` -> (two sensor poses in the world, cables) or
         (poses, cables, solids) is called only when a capture is due. Returns True when a pair
-        was captured."""
+        was captured. Time going backwards (a new episode on a reset clock) resets the sensor."""
+        if t_s < self._now - 1e-9:
+            self.reset()
         self._now = float(t_s)
         captured = False
         if self.frame_due(t_s):

@@ -290,6 +290,18 @@ def test_latency_is_configurable_and_zero_gives_the_current_capture():
     assert slow.frames()[0].stamp_s <= 0.3 - 0.2 + 1e-9
 
 
+def test_clock_reset_restarts_the_capture_schedule():
+    sim = GelSightSim(seed=0)
+    for k in range(1, 101):
+        sim.update(k * 0.01, facing_poses(), [(straight_cable(), R)])
+    assert sim.frames()[0].stamp_s > 0.8
+    sim.update(0.01, facing_poses(), [(straight_cable(), R)])  # new episode: clock back at 0
+    assert sim.frames()[0].stamp_s == pytest.approx(0.01 - 0.07)
+    for k in range(2, 20):
+        sim.update(k * 0.01, facing_poses(), [(straight_cable(), R)])
+    assert 0.05 <= sim.frames()[0].stamp_s <= 0.12
+
+
 def test_frames_before_first_step_is_an_error():
     with pytest.raises(TactileError, match="before the first step"):
         GelSightSim().frames()
