@@ -74,6 +74,8 @@ CABLE_LENGTH_M = 0.066
 CABLE_MIN_EDGE_M = 5.5e-3  # edge length of the cable; a 1-D flexcomp needs edges > diameter
 TIMESTEP_S = 1e-3
 SETTLE_S = 0.4             # pads close and the contact settles before frame 0
+SUBFOLDERS = ("tactile_0_depth_img", "tactile_1_depth_img", "tactile_0_marker_pos", "tactile_1_marker_pos",
+              "tactile_0_marker_pos_init", "tactile_1_marker_pos_init")
 
 
 def cable_points(radius_m: float) -> int:
@@ -301,9 +303,12 @@ def record_sequence(out: Path, preset: str = "default", frames: int = 150, seed:
     out = Path(out)
     scene = RecordScene(preset, frames, seed, params)
     _check_out_dir(out, overwrite)
-    for sub in ("tactile_0_depth_img", "tactile_1_depth_img", "tactile_0_marker_pos", "tactile_1_marker_pos",
-                "tactile_0_marker_pos_init", "tactile_1_marker_pos_init"):
-        (out / sub).mkdir(parents=True, exist_ok=True)
+    for sub in SUBFOLDERS:
+        folder = out / sub
+        if folder.is_dir():  # --overwrite: drop the frames of an earlier (maybe longer) recording
+            for f in list(folder.glob("*.png")) + list(folder.glob("*.npy")):
+                f.unlink()
+        folder.mkdir(parents=True, exist_ok=True)
     stamps, poses, truth_rows = [], [], []
     for fr in scene.run():
         i = fr.index
@@ -346,7 +351,8 @@ def record_configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", default="default", help=f"scene/sweep preset ({', '.join(PRESETS)})")
     parser.add_argument("--frames", type=int, default=150, help="frame pairs at 25 fps (default 150)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    parser.add_argument("--overwrite", action="store_true", help="write into a non-empty folder")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="write into a non-empty folder (earlier frame files there are deleted)")
 
 
 def record_main(args: argparse.Namespace) -> int:

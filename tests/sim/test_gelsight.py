@@ -450,6 +450,10 @@ def test_record_refuses_a_non_empty_folder_and_bad_options(tmp_path):
     with pytest.raises(ConfigError, match="--frames 0"):
         record_sequence(tmp_path / "b", frames=0)
     assert (tmp_path / "x.txt").read_text() == "keep me"
+    record_sequence(tmp_path, frames=3, overwrite=True)
+    record_sequence(tmp_path, frames=2, overwrite=True)  # shorter: no stale frame 2 left behind
+    assert sorted(p.name for p in (tmp_path / "tactile_0_depth_img").iterdir()) == ["0.png", "1.png"]
+    assert (tmp_path / "x.txt").read_text() == "keep me"
 
 
 def test_presets_compile():
