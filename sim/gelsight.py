@@ -753,6 +753,8 @@ class GelSightSim:
     """
 
     def __init__(self, params: GelSightParams | None = None, seed: int = 0) -> None:
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ConfigError(f"GelSight sim seed {seed!r}: expected an integer >= 0")
         self.params = params or GelSightParams()
         rng = np.random.default_rng(seed)
         self._rng = rng

@@ -234,6 +234,8 @@ class RecordScene:
             raise ConfigError(f"--preset {preset!r}: unknown preset; {choices(PRESETS)}")
         if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
             raise ConfigError(f"--frames {frames!r}: expected an integer >= 1")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ConfigError(f"--seed {seed!r}: expected an integer >= 0")
         self._mj = mujoco
         self.preset_name, self.n_frames, self.seed = preset, frames, seed
         self.preset = PRESETS[preset]

@@ -449,6 +449,8 @@ def test_record_refuses_a_non_empty_folder_and_bad_options(tmp_path):
         record_sequence(tmp_path / "a", preset="hard", frames=1)
     with pytest.raises(ConfigError, match="--frames 0"):
         record_sequence(tmp_path / "b", frames=0)
+    with pytest.raises(ConfigError, match="--seed -1: expected an integer >= 0"):
+        record_sequence(tmp_path / "c", frames=1, seed=-1)
     assert (tmp_path / "x.txt").read_text() == "keep me"
     record_sequence(tmp_path, frames=3, overwrite=True)
     record_sequence(tmp_path, frames=2, overwrite=True)  # shorter: no stale frame 2 left behind
