@@ -13,10 +13,12 @@ rendered with :class:`sim.gelsight.GelSightSim` at 25 frames/s of simulated time
 Output folder (real format, shared GelSight README): ``tactile_{0,1}_depth_img/{i}.png``
 (uint16, value = depth * 1000 + 10000), ``tactile_{0,1}_marker_pos{,_init}/{i}.npy`` (flat
 column, row pairs), ``frames.npz`` (``timestamp`` (N,) s, ``tactile_1_pose_in_tactile_0``
-(N, 4, 4), the exact pose in the simulation), and ``ground_truth.jsonl``: per frame ``frame``,
-``good_contact``, ``axis`` (unit, axis_x > 0), ``point`` (on the axis at x = 0), ``radius``
-(m) of the true cable axis in sensor 0's frame, plus ``pose`` ([0, py, pz, 0, ry, rz] as in
-the reference estimates), ``indentation_mm`` and ``stick_shear_mm`` per sensor;
+(N, 4, 4), the exact pose in the simulation; ``arm_joint_pos`` (N, 6) and
+``hand_{curr,target}_joint_pos`` (N, 16) are NaN: there is no robot), and
+``ground_truth.jsonl``: per frame ``frame``, ``good_contact``, ``axis`` (unit, axis_x > 0),
+``point`` (on the axis at x = 0), ``radius`` (m) of the true cable axis in sensor 0's frame,
+plus ``pose`` ([0, py, pz, 0, ry, rz] as in the reference estimates), ``indentation_mm`` and
+``stick_shear_mm`` per sensor;
 ``sequence.json`` records the preset, seed and parameters.
 """
 
@@ -321,7 +323,11 @@ def record_sequence(out: Path, preset: str = "default", frames: int = 150, seed:
         truth_rows.append(fr.truth)
         stamps.append(fr.t_s)
         poses.append(fr.pose_1_in_0)
-    np.savez(out / "frames.npz", timestamp=np.array(stamps), tactile_1_pose_in_tactile_0=np.array(poses))
+    n = len(stamps)
+    # the record scene has no robot: joint arrays of the real format are present but NaN
+    np.savez(out / "frames.npz", timestamp=np.array(stamps), tactile_1_pose_in_tactile_0=np.array(poses),
+             arm_joint_pos=np.full((n, 6), np.nan), hand_curr_joint_pos=np.full((n, 16), np.nan),
+             hand_target_joint_pos=np.full((n, 16), np.nan))
     with open(out / "ground_truth.jsonl", "w") as fh:
         for row in truth_rows:
             fh.write(json.dumps(row) + "\n")

@@ -426,6 +426,7 @@ def test_record_writes_the_real_format(short_sequence):
     with np.load(out / "frames.npz") as npz:
         poses = npz["tactile_1_pose_in_tactile_0"]
         assert poses.shape == (40, 4, 4) and npz["timestamp"].shape == (40,)
+        assert npz["hand_curr_joint_pos"].shape == (40, 16) and np.isnan(npz["arm_joint_pos"]).all()
         assert np.allclose(np.diff(npz["timestamp"]), 0.04)
     # sensor 1 faces sensor 0 across the cable: z axis flipped, gap in the 4-6 mm window
     assert poses[0][2, 2] < -0.99 and 0.004 <= poses[0][2, 3] <= 0.006
