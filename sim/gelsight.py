@@ -119,15 +119,20 @@ class GelSightParams:
     def __post_init__(self) -> None:
         positive = {"fps": self.fps, "gel_thickness_m": self.gel_thickness_m}
         for name, value in positive.items():
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            if isinstance(value, bool) or not (isinstance(value, int | float) and math.isfinite(value)
+                                               and value > 0):
                 raise ConfigError(f"GelSightParams.{name} = {value!r}: expected a finite number > 0")
         non_negative = {"latency_s": self.latency_s, "spread_sigma_m": self.spread_sigma_m,
                         "spread_gain": self.spread_gain, "shear_gain": self.shear_gain,
                         "marker_noise_px": self.marker_noise_px}
         for name, value in non_negative.items():
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+            if isinstance(value, bool) or not (isinstance(value, int | float) and math.isfinite(value)
+                                               and value >= 0):
                 raise ConfigError(f"GelSightParams.{name} = {value!r}: expected a finite number >= 0")
-        if self.render_stride not in (1, 2, 4):
+        if not isinstance(self.noise, bool):
+            raise ConfigError(f"GelSightParams.noise = {self.noise!r}: expected true or false")
+        if isinstance(self.render_stride, bool) or not isinstance(self.render_stride, int) or \
+                self.render_stride not in (1, 2, 4):
             raise ConfigError(f"GelSightParams.render_stride = {self.render_stride!r}: "
                               f"expected one of 1, 2, 4")
         grid = self.marker_grid
@@ -146,7 +151,10 @@ class GelSightParams:
                               f"valid: {', '.join(sorted(valid))}")
         kw = dict(values)
         if "marker_grid" in kw:
-            kw["marker_grid"] = tuple(kw["marker_grid"])
+            grid = kw["marker_grid"]
+            if not isinstance(grid, list | tuple):
+                raise ConfigError(f"{where}: marker_grid = {grid!r}: expected [rows, cols]")
+            kw["marker_grid"] = tuple(grid)
         try:
             return cls(**kw)
         except TypeError as exc:

@@ -353,6 +353,14 @@ def test_bad_inputs_raise_clear_errors():
         GelSightParams(render_stride=3)
     with pytest.raises(ConfigError, match="unknown GelSight parameter.*valid:"):
         GelSightParams.from_dict({"fsp": 25})
+    with pytest.raises(ConfigError, match=r"marker_grid = 5: expected \[rows, cols\]"):
+        GelSightParams.from_dict({"marker_grid": 5})
+    with pytest.raises(ConfigError, match="GelSightParams.noise = 'yes'"):
+        GelSightParams(noise="yes")
+    with pytest.raises(ConfigError, match="GelSightParams.fps = True"):
+        GelSightParams(fps=True)
+    with pytest.raises(ConfigError, match="seed -2: expected an integer >= 0"):
+        GelSightSim(seed=-2)
     with pytest.raises(TactileError, match="4x4"):
         indentation_m(np.eye(3), [(straight_cable(), R)])
     with pytest.raises(TactileError, match=r"cable 0: vertices must be a finite \(N >= 2, 3\)"):
