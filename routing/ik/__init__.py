@@ -8,7 +8,7 @@ Pure pinocchio + numpy/scipy; never imports MuJoCo or ``sim``.
     res.q_rad, res.weighted_error, res.iterations, res.status, res.converged
 """
 
-from routing.ik.model import RobotKinematics, default_model_path, fk
+from routing.ik.model import KinematicState, RobotKinematics, default_model_path, fk
 from routing.ik.objectives import (
     FramePoseInFrame,
     FramePoseInWorld,
@@ -26,6 +26,7 @@ __all__ = [
     "FramePoseInWorld",
     "HandPoseInWorld",
     "IKResult",
+    "KinematicState",
     "Objective",
     "Problem",
     "RelativeTipPositionInHand",
