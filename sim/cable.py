@@ -23,7 +23,10 @@ from routing.scene import CableConfig, ClampConfig, SceneConfig, TableConfig
 
 #: Contact parameters of every cable contact (the cable has the highest priority but fixtures).
 CABLE_SOLREF: tuple[float, float] = (0.004, 1.0)
+#: solimp at the reference vertex mass CONTACT_REF_VERTEX_MASS_KG (default usb cable); see
+#: :func:`contact_solimp` for other masses.
 CABLE_SOLIMP: tuple[float, float, float] = (0.95, 0.99, 0.001)
+CONTACT_REF_VERTEX_MASS_KG = 0.020 * 1.0 / 51  # usb, 1 m, 51 vertices
 CABLE_CONDIM = 3
 CABLE_PRIORITY = 1
 #: Stretch constraint of the rod's edges (timeconst s, damping ratio).
@@ -144,6 +147,31 @@ def clamp_drape_m(scene: SceneConfig) -> np.ndarray:
     return h * 0.5 * (1.0 + np.cos(np.pi * u))
 
 
+def vertex_mass_kg(scene: SceneConfig) -> float:
+    """Mass of one free flex vertex (kg): the flexcomp spreads the mass over all points."""
+    return scene.cable.material.linear_density_kg_m * scene.cable.length_m / scene.cable.n_vertices
+
+
+def contact_solimp(scene: SceneConfig) -> tuple[float, float, float]:
+    """solimp of the cable's contacts, scaled so the contact stiffness in N/m does not
+    depend on the vertex mass.
+
+    MuJoCo's soft contact force at a given penetration is proportional to the effective mass
+    at the contact times d / (1 - d) (d: the solimp impedance). A light rope would be
+    indented 3x deeper than a USB cable by the same gel force; scaling d / (1 - d) by
+    ``CONTACT_REF_VERTEX_MASS_KG / vertex mass`` gives every preset the indentation of the
+    reference (docs/scene.md "Gel softness").
+    """
+    scale = CONTACT_REF_VERTEX_MASS_KG / vertex_mass_kg(scene)
+
+    def rescale(d: float) -> float:
+        ratio = d / (1.0 - d) * scale
+        return min(ratio / (1.0 + ratio), 0.9999)
+
+    dmin, dmax, width = CABLE_SOLIMP
+    return (rescale(dmin), rescale(dmax), width)
+
+
 def cable_xml(scene: SceneConfig, name: str = "cable", extra: str = "") -> str:
     """MJCF ``<body>`` (static, at the clamp) holding the cable flexcomp, as a string.
 
@@ -170,7 +198,7 @@ def cable_xml(scene: SceneConfig, name: str = "cable", extra: str = "") -> str:
         <elasticity young="{mat.young_pa:.6g}" poisson="{mat.poisson:.6g}" damping="{mat.damping_s:.6g}"/>
         <edge equality="true" solref="{_fmt(EDGE_SOLREF)}"/>
         <contact condim="{CABLE_CONDIM}" friction="{mat.friction:.6g} 0.005 0.0001"
-                 solref="{_fmt(CABLE_SOLREF)}" solimp="{_fmt(CABLE_SOLIMP)}"
+                 solref="{_fmt(CABLE_SOLREF)}" solimp="{_fmt(contact_solimp(scene))}"
                  priority="{CABLE_PRIORITY}" selfcollide="none"/>
         <pin id="0 1"/>
       </flexcomp>

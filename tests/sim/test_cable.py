@@ -165,13 +165,16 @@ def test_v_drag_detects_a_cable_that_leaves_the_pads():
     assert res["outside"] > 0, res
 
 
-def test_gel_indentation_under_load_is_like_a_gelsight():
-    """A 20 g gel pad on a vertical slide pressed onto the lying usb cable: indentation
-    (contact penetration) grows with the force and is ~0.5 mm at 1.2 N (docs/scene.md)."""
-    pad = ('<body name="pad" pos="0.4 -0.25 0.006"><joint name="pz" type="slide" axis="0 0 1"/>'
+@pytest.mark.parametrize("preset", sorted(DLO_PRESETS))
+def test_gel_indentation_under_load_is_like_a_gelsight(preset):
+    """A 20 g gel pad on a vertical slide pressed onto the lying cable: indentation
+    (contact penetration) grows with the force and is ~0.5 mm at 1.2 N for every preset
+    (the contact stiffness does not depend on the vertex mass; docs/scene.md)."""
+    z = 2 * DLO_PRESETS[preset].radius_m + 0.002
+    pad = (f'<body name="pad" pos="0.4 -0.25 {z}"><joint name="pz" type="slide" axis="0 0 1"/>'
            '<geom name="gel" type="box" size="0.00715 0.0093 0.0015" mass="0.02"/></body>')
-    world = build_world(parse_scene({"cable": {"length_m": 0.6}}), robot=False,
-                        extra_worldbody=pad)
+    world = build_world(parse_scene({"cable": {"length_m": 0.6, "preset": preset}}),
+                        robot=False, extra_worldbody=pad)
     model, data = world.model, world.make_data()
     body, gel = model.body("pad").id, model.geom("gel").id
     depth_mm = []
