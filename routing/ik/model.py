@@ -234,9 +234,11 @@ class RobotKinematics:
         valid after ``compute(q, jacobians=True)`` and :meth:`placement` of that frame."""
         return pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
 
-    def state(self, q_model: np.ndarray, jacobians: bool) -> KinematicState:
-        """Run FK at ``q_model`` (pinocchio order) and return its lazy, cached view."""
-        return KinematicState(self, q_model, jacobians)
+    def state(self, q_model: np.ndarray, jacobians: bool, frames: tuple[str, ...] = ()
+              ) -> KinematicState:
+        """Run FK at ``q_model`` (pinocchio order) and return its lazy, cached view;
+        ``frames`` are loaded at once (the others on first use)."""
+        return KinematicState(self, q_model, jacobians, frames)
 
     # -- public conveniences --------------------------------------------------------------
     def fk(self, q_rad: np.ndarray, frames: Sequence[str] = REQUIRED_FRAMES) -> dict[str, np.ndarray]:
@@ -259,6 +261,20 @@ def fk(kin: RobotKinematics, q_rad: np.ndarray) -> dict[str, np.ndarray]:
     return kin.fk(q_rad)
 
 
+class _LazyFrames(dict):
+    """frame name -> value, filled by ``load(frame)`` on first access."""
+
+    __slots__ = ("_load",)
+
+    def __init__(self, load) -> None:
+        super().__init__()
+        self._load = load
+
+    def __missing__(self, frame: str):
+        self._load(frame)
+        return dict.__getitem__(self, frame)
+
+
 class KinematicState:
     """Poses, points and Jacobians at one configuration, computed lazily and cached.
 
@@ -267,59 +283,76 @@ class KinematicState:
     expressed in frame ``ref``. ``point`` is an optional (3,) offset in ``frame``'s axes (m).
     Jacobians are n columns in the model's joint order and exist only if the state was
     created with ``jacobians=True``. Returned arrays are shared: do not modify them.
+    ``T``, ``R``, ``p``, ``J``: per-frame 4x4 pose, rotation, position and 6 x n
+    LOCAL_WORLD_ALIGNED Jacobian, as lazily filled mappings.
     """
 
-    __slots__ = ("kin", "q", "has_jacobians", "_T", "_J", "_c")
+    __slots__ = ("kin", "q", "has_jacobians", "T", "R", "p", "J", "_c")
 
-    def __init__(self, kin: RobotKinematics, q_model: np.ndarray, jacobians: bool) -> None:
+    def __init__(self, kin: RobotKinematics, q_model: np.ndarray, jacobians: bool,
+                 frames: tuple[str, ...] = ()) -> None:
         kin.compute(q_model, jacobians)
         self.kin = kin
         self.q = q_model
         self.has_jacobians = jacobians
-        self._T: dict[str, np.ndarray] = {}
-        self._J: dict[str, np.ndarray] = {}
-        self._c: dict[tuple, object] = {}
+        self.T = _LazyFrames(self._load)
+        self.R = _LazyFrames(self._load)
+        self.p = _LazyFrames(self._load)
+        self.J = _LazyFrames(self._load_jacobian)
+        self._c: dict[tuple, np.ndarray] = {}
+        for f in frames:
+            self._load(f)
+            if jacobians:
+                self._load_jacobian(f)
+
+    def _load(self, frame: str) -> None:
+        T = self.kin.placement(self.kin.frame_ids[frame])
+        dict.__setitem__(self.T, frame, T)
+        dict.__setitem__(self.R, frame, T[:3, :3])
+        dict.__setitem__(self.p, frame, T[:3, 3])
+
+    def _load_jacobian(self, frame: str) -> None:
+        if not self.has_jacobians:
+            raise RuntimeError("KinematicState created with jacobians=False")
+        if frame not in self.T:
+            self._load(frame)
+        dict.__setitem__(self.J, frame, self.kin.jacobian(self.kin.frame_ids[frame]))
 
     # world ---------------------------------------------------------------------------
     def pose(self, frame: str) -> np.ndarray:
         """4x4 pose of ``frame`` in W."""
-        T = self._T.get(frame)
-        if T is None:
-            T = self._T[frame] = self.kin.placement(self.kin.frame_ids[frame])
-        return T
+        return self.T[frame]
 
     def jacobian(self, frame: str) -> np.ndarray:
         """6 x n LOCAL_WORLD_ALIGNED Jacobian [v; w] of ``frame`` (origin at the frame)."""
-        J = self._J.get(frame)
-        if J is None:
-            self.pose(frame)
-            J = self._J[frame] = self.kin.jacobian(self.kin.frame_ids[frame])
-        return J
-
-    def _arm(self, frame: str, point: np.ndarray, key: bytes) -> np.ndarray:
-        k = ("arm", frame, key)
-        v = self._c.get(k)
-        if v is None:
-            v = self._c[k] = self.pose(frame)[:3, :3].dot(point)
-        return v
+        return self.J[frame]
 
     def point(self, frame: str, point: np.ndarray | None = None) -> np.ndarray:
         """World position of ``point`` (frame axes, m) fixed in ``frame``; origin if None."""
-        T = self.pose(frame)
         if point is None:
-            return T[:3, 3]
-        return T[:3, 3] + self._arm(frame, point, point.tobytes())
+            return self.p[frame]
+        k = ("pt", frame, point.tobytes())
+        v = self._c.get(k)
+        if v is None:
+            arm = self.R[frame].dot(point)
+            self._c[("arm", frame, k[2])] = arm
+            v = self._c[k] = self.p[frame] + arm
+        return v
 
     def point_jacobian(self, frame: str, point: np.ndarray | None = None) -> np.ndarray:
         """3 x n linear Jacobian (W axes) of that point: v - [R point]x w."""
-        J = self.jacobian(frame)
+        J = self.J[frame]
         if point is None:
             return J[:3]
         key = point.tobytes()
         k = ("pj", frame, key)
         v = self._c.get(k)
         if v is None:
-            v = self._c[k] = J[:3] - pin.skew(self._arm(frame, point, key)).dot(J[3:])
+            arm = self._c.get(("arm", frame, key))
+            if arm is None:
+                self.point(frame, point)
+                arm = self._c[("arm", frame, key)]
+            v = self._c[k] = J[:3] - pin.skew(arm).dot(J[3:])
         return v
 
     # relative to a reference frame -------------------------------------------------
@@ -328,14 +361,14 @@ class KinematicState:
         k = ("R", frame, ref)
         v = self._c.get(k)
         if v is None:
-            v = self._c[k] = self.pose(ref)[:3, :3].T.dot(self.pose(frame)[:3, :3])
+            v = self._c[k] = self.R[ref].T.dot(self.R[frame])
         return v
 
     def _delta(self, frame: str, ref: str, point: np.ndarray | None, key) -> np.ndarray:
         k = ("d", frame, ref, key)
         v = self._c.get(k)
         if v is None:
-            v = self._c[k] = self.point(frame, point) - self.pose(ref)[:3, 3]
+            v = self._c[k] = self.point(frame, point) - self.p[ref]
         return v
 
     def point_in(self, frame: str, ref: str, point: np.ndarray | None = None) -> np.ndarray:
@@ -344,7 +377,7 @@ class KinematicState:
         k = ("p", frame, ref, key)
         v = self._c.get(k)
         if v is None:
-            v = self._c[k] = self.pose(ref)[:3, :3].T.dot(self._delta(frame, ref, point, key))
+            v = self._c[k] = self.R[ref].T.dot(self._delta(frame, ref, point, key))
         return v
 
     def point_jacobian_in(self, frame: str, ref: str, point: np.ndarray | None = None
@@ -354,13 +387,13 @@ class KinematicState:
         k = ("pJ", frame, ref, key)
         v = self._c.get(k)
         if v is None:
-            RrT = self.pose(ref)[:3, :3].T
+            RrT = self.R[ref].T
             cols = self.kin.ancestor_columns(frame, ref)
             if cols is not None:  # ref moves only with joints that move frame rigidly with it
                 v = RrT.dot(self.point_jacobian(frame, point))
                 v[:, cols] = 0.0
             else:
-                Jr = self.jacobian(ref)
+                Jr = self.J[ref]
                 X = self.point_jacobian(frame, point) - Jr[:3]
                 X += pin.skew(self._delta(frame, ref, point, key)).dot(Jr[3:])
                 v = RrT.dot(X)
@@ -372,12 +405,12 @@ class KinematicState:
         k = ("wJ", frame, ref)
         v = self._c.get(k)
         if v is None:
-            RrT = self.pose(ref)[:3, :3].T
+            RrT = self.R[ref].T
             cols = self.kin.ancestor_columns(frame, ref)
             if cols is not None:
-                v = RrT.dot(self.jacobian(frame)[3:])
+                v = RrT.dot(self.J[frame][3:])
                 v[:, cols] = 0.0
             else:
-                v = RrT.dot(self.jacobian(frame)[3:] - self.jacobian(ref)[3:])
+                v = RrT.dot(self.J[frame][3:] - self.J[ref][3:])
             self._c[k] = v
         return v

@@ -211,7 +211,7 @@ class FramePoseInWorld(_PoseObjective):
 
     def evaluate(self, state, jacobian):
         f = self.frame
-        e, E = _pose_error(self._target, state.point(f, self.point), state.pose(f)[:3, :3])
+        e, E = _pose_error(self._target, state.point(f, self.point), state.R[f])
         if not jacobian:
             return e, None
         out = np.empty((6, state.q.shape[0]))
@@ -220,7 +220,7 @@ class FramePoseInWorld(_PoseObjective):
         else:
             out[:3] = 0.0
         if self._rot:
-            out[3:] = rotation_error_jacobian(E, state.jacobian(f)[3:])
+            out[3:] = rotation_error_jacobian(E, state.J[f][3:])
         else:
             out[3:] = 0.0
         return e, out

@@ -106,6 +106,7 @@ class Problem:
         self.m = m
         self.n = kin.nq
         self._rows = tuple(rows)
+        self._frames = tuple(sorted(frames))
         self.sqrt_w = np.sqrt(np.concatenate(weights))
         self._sqrt_w_col = self.sqrt_w[:, None]
         self._last_q: np.ndarray | None = None
@@ -113,7 +114,7 @@ class Problem:
 
     def residual(self, q: np.ndarray) -> np.ndarray:
         """r(q), shape (m,), a fresh array."""
-        state = self.kin.state(q, False)
+        state = self.kin.state(q, False, self._frames)
         r = np.empty(self.m)
         errs = []
         for obj, rows in self._rows:
@@ -126,7 +127,7 @@ class Problem:
 
     def residual_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(r(q), dr/dq), shapes (m,) and (m, n), fresh arrays."""
-        state = self.kin.state(q, True)
+        state = self.kin.state(q, True, self._frames)
         r = np.empty(self.m)
         A = np.empty((self.m, self.n))
         errs = []
