@@ -9,6 +9,16 @@ from routing.tree.registry import Param, SkillSpec, register_skill
 from skills.base import ControlledSkill, Line
 
 
+def _rz(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rx(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
 @register_skill
 class PlaceOnFixture(ControlledSkill):
     """Carry the cable (rigid parallel grasp) over a clip, tilt it down into the slot, press."""
@@ -16,9 +26,10 @@ class PlaceOnFixture(ControlledSkill):
     SPEC = SkillSpec(
         name="PlaceOnFixture",
         doc="With a rigid grasp (VToParallel), move the grasp point to offset_m beyond the "
-            "clip along the slot direction at carry height, lower to press_height_m while "
-            "tilting the tips by tilt_deg about H's X so that the cable between the grasp "
-            "and the clip slopes down into the slot, hold for press_s.",
+            "clip along the slot direction at carry height with the pads turned along the slot, "
+            "lower to press_height_m (optionally rolling the hand by tilt_deg about H's X), "
+            "hold for press_s. Known limit: does not seat the cable in the sim's lipped "
+            "table clips (docs/skills.md).",
         params=(
             Param("fixture_m", "vector", unit="m", length=3, doc="slot centre of the clip in W"),
             Param("slot_direction", "vector", length=3, default=[0.0, 1.0, 0.0],
@@ -29,8 +40,8 @@ class PlaceOnFixture(ControlledSkill):
                   doc="height of the grasp point while carrying"),
             Param("press_height_m", "float", unit="m", default=0.026, min=0.0, max=0.2,
                   doc="height of the grasp point when pressing"),
-            Param("tilt_deg", "float", unit="deg", default=30.0, min=-60.0, max=60.0,
-                  doc="rotation of the tips about H's X while pressing"),
+            Param("tilt_deg", "float", unit="deg", default=0.0, min=-60.0, max=60.0,
+                  doc="roll of the hand about H's X while lowering (cable end down)"),
             Param("speed_m_s", "float", unit="m/s", default=0.08, min=0.005, max=0.3,
                   doc="carry speed"),
             Param("press_s", "float", unit="s", default=0.5, min=0.0, max=10.0,
@@ -51,18 +62,21 @@ class PlaceOnFixture(ControlledSkill):
                       Line(self.above, self.press, 0.5 * prm["speed_m_s"])]
         self.k = 0
         self.t_seg = self.backend.time_s()
-        self.rx0 = ctl.rx_rad
+        # the pads' x axes (the held cable) along the slot: H's yaw = slot yaw - 90 deg
+        self.R0 = ctl.hand_rot_w.copy()
+        self.yaw = float(np.arctan2(d[1], d[0]) - np.pi / 2)
 
     def update(self) -> Status:
         prm, ctl = self.params, self.ctl
         t = self.backend.time_s() - self.t_seg + self.backend.control_period_s
         if self.k < len(self.lines):
             line = self.lines[self.k]
-            rx = self.rx0
-            if self.k == 1:
-                u = min(1.0, t / max(line.duration_s, 1e-6))
-                rx = self.rx0 + u * (np.deg2rad(prm["tilt_deg"]) - self.rx0)
-            ctl.command_parallel(line.at(t), ctl.gap_m, rx_rad=rx)
+            u = min(1.0, t / max(line.duration_s, 1e-6))
+            if self.k == 0:
+                ctl.hand_rot_w = _rz(u * self.yaw)
+            else:
+                ctl.hand_rot_w = _rz(self.yaw) @ _rx(u * np.deg2rad(prm["tilt_deg"]))
+            ctl.command_parallel(line.at(t), ctl.gap_m)
             if line.done(t):
                 self.k += 1
                 self.t_seg = self.backend.time_s()

@@ -8,14 +8,14 @@ data:
   points:
     grasp_guess: [0.40, -0.41, 0.048]
     follow_to: [0.40, -0.10, 0.036]
-    clip_b: [0.45, -0.16, 0.0]
+    clip_b: [0.43, -0.16, 0.0]
   constants:
     speed: 0.05
 scene:
   cable: {preset: usb, length_m: 1.0}
   clamp: {position_m: [0.40, -0.45], yaw_rad: 1.5708, height_m: 0.05}
   fixtures:
-    - {name: clip_b, position_m: [0.45, -0.16], yaw_rad: 1.5708}
+    - {name: clip_b, position_m: [0.43, -0.16], yaw_rad: 1.36}
 success:
   - seated_fixtures contains clip_b
   - cable_between_pads == true
@@ -32,7 +32,7 @@ tree:
       params: {direction: [0, 1, 0], speed_m_s: $constants.speed, target_m: $points.follow_to}
     - skill: VToParallel
     - skill: PlaceOnFixture
-      params: {fixture_m: $points.clip_b, slot_direction: [0, 1, 0]}
+      params: {fixture_m: $points.clip_b, slot_direction: [0.209, 0.978, 0], offset_m: 0.03, press_height_m: 0.024}
     - skill: ParallelToV
       name: back_to_v
     - skill: FollowWhileHolding

@@ -1,0 +1,96 @@
+"""RobustGrasp / ParallelToV / VToParallel / conditions in sim, judged from ground truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from py_trees.common import Status
+
+from tests.skills.simtree import run_tree
+
+SCENE = """
+scene:
+  cable: {preset: usb, length_m: 1.0}
+  clamp: {position_m: [0.40, -0.45], yaw_rad: 1.5708, height_m: 0.05}
+run:
+  max_time_s: 30
+"""
+
+
+def _tree(tmp_path, body: str):
+    path = tmp_path / "t.yaml"
+    path.write_text("version: 1\n" + SCENE + "tree:\n" + body)
+    return path
+
+
+@pytest.mark.parametrize("dx, dz", [(0.0, 0.0), (0.012, 0.0), (-0.012, 0.004)])
+def test_robust_grasp_under_position_uncertainty(tmp_path, dx, dz):
+    # the cable beside the clamp is at about (0.40, -0.41, 0.050); the guess is off by dx, dz
+    p = [0.40 + dx, -0.41, 0.048 + dz]
+    ep = run_tree(_tree(tmp_path, f"  skill: RobustGrasp\n  params: {{point_m: {p}}}\n"),
+                  max_sim_s=15)
+    assert ep.status == Status.SUCCESS, ep.root.feedback_message
+    gt = ep.bundle.ground_truth
+    assert gt.cable_between_pads()
+    # re-centred: the grasp centre is on the cable (within 2 mm laterally)
+    from skills.controller import controller_for
+
+    ctl = controller_for(ep.bundle.backend)
+    v = gt.cable_vertices_w()
+    c = ctl.centre_w()
+    i = int(np.argmin(np.linalg.norm(v - c, axis=1)))
+    assert abs(c[0] - v[i, 0]) < 0.002
+
+
+def test_robust_grasp_fails_when_no_cable_is_there(tmp_path):
+    ep = run_tree(_tree(tmp_path, "  skill: RobustGrasp\n  params: {point_m: [0.47, -0.41, 0.048]}\n"),
+                  max_sim_s=15)
+    assert ep.status == Status.FAILURE
+    assert not ep.bundle.ground_truth.cable_between_pads()
+
+
+def test_parallel_to_v_then_rigid_grasp_holds_the_cable(tmp_path):
+    body = """  sequence:
+    - skill: RobustGrasp
+      params: {point_m: [0.40, -0.41, 0.048]}
+    - skill: ParallelToV
+    - skill: FollowWhileHolding
+      params: {speed_m_s: 0.05, distance_m: 0.1}
+    - skill: VToParallel
+"""
+    ep = run_tree(_tree(tmp_path, body), max_sim_s=25)
+    assert ep.status == Status.SUCCESS, ep.root.tip().feedback_message
+    from skills.controller import controller_for
+
+    b, gt = ep.bundle.backend, ep.bundle.ground_truth
+    ctl = controller_for(b)
+    assert ctl.mode == "parallel" and ctl.f_grip_n == pytest.approx(2.5)
+    # rigid: carrying the hand 4 cm sideways and back towards the clamp (the cable behind is
+    # slack) moves the cable with it; the grasp arc length barely changes
+    s0 = gt.grasp_arc_length_m()
+    p0 = ctl.grip_point_w.copy()
+    for k in range(90):
+        ctl.command_parallel(p0 + np.array([0.03, -0.03, 0.0]) * (k + 1) / 90, ctl.gap_m)
+        b.step()
+    for _ in range(30):
+        ctl.hold()
+        b.step()
+    assert gt.cable_between_pads()
+    # the sim's soft friction lets the pinched cable creep: < 2 cm of the 4.2 cm hand motion
+    assert abs(gt.grasp_arc_length_m() - s0) < 0.02
+
+
+def test_parallel_to_v_angle_is_within_the_paper_range(tmp_path):
+    body = """  sequence:
+    - skill: RobustGrasp
+      params: {point_m: [0.40, -0.41, 0.048]}
+    - skill: ParallelToV
+"""
+    ep = run_tree(_tree(tmp_path, body), max_sim_s=15)
+    assert ep.status == Status.SUCCESS
+    from skills.controller import controller_for
+
+    ctl = controller_for(ep.bundle.backend)
+    measured = np.rad2deg(ctl.grip_angle_rad())
+    assert 15.0 - 2.0 <= measured <= 50.0 + 2.0  # measured from the finger joints
+    assert ep.bundle.ground_truth.cable_between_pads()
