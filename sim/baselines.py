@@ -49,8 +49,9 @@ from routing.tactile.geometry import pixel_to_sensor_xy
 from routing.tactile.params import TactileParams
 from routing.tactile.segmentation import segment_contact
 
-Setting = Literal["vertical", "horizontal"]
-SETTINGS: tuple[str, ...] = ("vertical", "horizontal")
+Setting = Literal["vertical", "horizontal", "horizontal_open"]
+#: "horizontal_open" is a diagnostic, not in the paper: horizontal mounting without the LQR.
+SETTINGS: tuple[str, ...] = ("vertical", "horizontal", "horizontal_open")
 Shape = Literal["straight", "curved"]
 SHAPES: tuple[str, ...] = ("straight", "curved")
 
@@ -255,6 +256,7 @@ class Follower:
     weights: LQRWeights = field(default_factory=LQRWeights)
     grip: GripForceController | None = None
     excitation: Any = None  # callable(t_s) -> extra lateral velocity (identification only)
+    reactive: bool = True  # False: horizontal mounting without the LQR (u = 0; diagnostic)
     tactile_params: TactileParams = field(default_factory=TactileParams)
     log: list[dict[str, float]] = field(default_factory=list)
     _k: np.ndarray | None = None
@@ -265,15 +267,18 @@ class Follower:
     def __post_init__(self) -> None:
         if self.setting not in SETTINGS:
             raise ConfigError(f"baseline setting {self.setting!r}; {choices(SETTINGS)}")
+        if self.setting == "horizontal_open":
+            self.setting = "horizontal"
+            self.reactive = False
         self._force = self.grip_force_n
-        if self.setting == "horizontal":
+        if self.setting == "horizontal" and self.reactive:
             self._k = lqr_gain(self.model, self.weights)
             if self.grip is None:
                 self.grip = GripForceController(nominal_n=self.grip_force_n)
 
     def update(self, sim: Any) -> tuple[float, float]:
         """(u_m_s, force_n) for the next control cycle."""
-        if self.setting == "vertical":
+        if self.setting == "vertical" or not self.reactive:
             return 0.0, self.grip_force_n
         frames: tuple[TactileFrame, TactileFrame] = sim.tactile()
         f0 = frames[0]
@@ -400,7 +405,8 @@ def run_trial(setting: str, shape: str, seed: int, setup: TrialSetup = TrialSetu
     if setting not in SETTINGS:
         raise ConfigError(f"baseline setting {setting!r}; {choices(SETTINGS)}")
     scene = trial_scene(shape, seed, setup)
-    sim = GripperSim(scene, mounting=setting, follow_dir_w=FOLLOW_DIR_W,
+    mounting = "vertical" if setting == "vertical" else "horizontal"
+    sim = GripperSim(scene, mounting=mounting, follow_dir_w=FOLLOW_DIR_W,
                      grasp_arc_m=setup.grasp_arc_m, height_m=setup.height_m,
                      grip_force_n=setup.grip_force_n, seed=seed)
     truth = GripperGroundTruth(sim)

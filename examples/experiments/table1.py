@@ -40,13 +40,18 @@ if str(REPO) not in sys.path:
 from routing.errors import ConfigError, RoutingError, choices  # noqa: E402
 
 SETTINGS = ("vertical", "horizontal", "hand")
+#: Settings the harness can run: the paper's three and the diagnostic "horizontal_open"
+#: (horizontal mounting, no LQR), shown only when asked for.
+ALL_SETTINGS = ("vertical", "horizontal", "horizontal_open", "hand")
 SHAPES = ("straight", "curved")
 COLUMN = {"vertical": "Parallel (vertical)", "horizontal": "Parallel (horizontal)",
-          "hand": "Dexterous hand"}
+          "horizontal_open": "Horizontal, no LQR", "hand": "Dexterous hand"}
 #: Table I of the paper: (following length m, moving range m) per shape and setting.
 PAPER = {
-    "straight": {"vertical": (0.08, 0.0), "horizontal": (0.98, 0.21), "hand": (1.0, 0.0)},
-    "curved": {"vertical": (0.07, 0.0), "horizontal": (0.27, 0.11), "hand": (1.0, 0.0)},
+    "straight": {"vertical": (0.08, 0.0), "horizontal": (0.98, 0.21), "hand": (1.0, 0.0),
+                 "horizontal_open": (math.nan, math.nan)},
+    "curved": {"vertical": (0.07, 0.0), "horizontal": (0.27, 0.11), "hand": (1.0, 0.0),
+               "horizontal_open": (math.nan, math.nan)},
 }
 HAND_TREE = REPO / "trees" / "follow_while_holding.yaml"
 
@@ -217,6 +222,11 @@ def _cell(summary: dict[str, Any] | None, key: str) -> str:
     return "n/a" if v is None else f"{v['mean']:.2f}"
 
 
+def _paper(shape: str, setting: str, idx: int) -> str:
+    v = PAPER[shape][setting][idx]
+    return "(-)" if math.isnan(v) else f"({v:g})"
+
+
 def table_markdown(summaries: dict[str, dict[str, dict[str, Any]]], settings: tuple[str, ...],
                    shapes: tuple[str, ...]) -> str:
     """Table I as markdown: sim means, with the paper's numbers in parentheses."""
@@ -227,7 +237,7 @@ def table_markdown(summaries: dict[str, dict[str, dict[str, Any]]], settings: tu
         for key, label in (("following_length_m", "Follow. length (m) ↑"),
                            ("moving_range_m", "Mov. range (m) ↓")):
             idx = 0 if key == "following_length_m" else 1
-            cells = [f"{_cell(summaries.get(shape, {}).get(s), key)} ({PAPER[shape][s][idx]:g})"
+            cells = [f"{_cell(summaries.get(shape, {}).get(s), key)} {_paper(shape, s, idx)}"
                      for s in settings]
             rows.append(f"| {shape.capitalize()} | {label} | " + " | ".join(cells) + " |")
     return "\n".join(rows) + "\n\nCells: simulation mean over the trials (paper's value).\n"
@@ -243,7 +253,7 @@ def table_text(summaries: dict[str, dict[str, dict[str, Any]]], settings: tuple[
         for key, label in (("following_length_m", "Follow. length (m)"),
                            ("moving_range_m", "Mov. range (m)")):
             idx = 0 if key == "following_length_m" else 1
-            texts = [_cell(summaries.get(shape, {}).get(s), key) + f" ({PAPER[shape][s][idx]:g})"
+            texts = [f"{_cell(summaries.get(shape, {}).get(s), key)} {_paper(shape, s, idx)}"
                      for s in settings]
             cells = "".join(f"{t:>{w}}" for t in texts)
             lines.append(f"{shape.capitalize():<10}{label:<22}{cells}")
@@ -278,7 +288,8 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--trials", type=int, default=5, help="trials per cell (seeds 0..N-1), default 5")
     p.add_argument("--seeds", default=None, help="comma-separated seeds (overrides --trials)")
-    p.add_argument("--settings", default=",".join(SETTINGS), help=f"subset of {','.join(SETTINGS)}")
+    p.add_argument("--settings", default=",".join(SETTINGS),
+                   help=f"subset of {','.join(ALL_SETTINGS)} (default: the paper's three)")
     p.add_argument("--shapes", default=",".join(SHAPES), help=f"subset of {','.join(SHAPES)}")
     p.add_argument("--length-m", type=float, default=1.0, help="maximum following length (1.0 m)")
     p.add_argument("--out", type=Path, default=None, help="folder for table1.json and table1.md")
@@ -304,7 +315,7 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--trials: {args.trials}; valid: an integer >= 1")
     if not (0.05 <= args.length_m <= 1.0):
         raise ConfigError(f"--length-m: {args.length_m:g}; valid: 0.05 .. 1.0 m")
-    settings = _parse_names(args.settings, SETTINGS, "settings")
+    settings = _parse_names(args.settings, ALL_SETTINGS, "settings")
     shapes = _parse_names(args.shapes, SHAPES, "shapes")
     seeds = _parse_seeds(args.seeds, args.trials)
     if args.out is not None:

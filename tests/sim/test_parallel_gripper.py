@@ -243,7 +243,7 @@ def test_table1_harness_rejects_bad_options_and_reads_hand_results(repo_root, ca
     finally:
         sys.path.pop(0)
     assert table1.main(["--settings", "vertical,sideways"]) == 2
-    assert "valid: hand, horizontal, vertical" in capsys.readouterr().err
+    assert "valid: hand, horizontal, horizontal_open, vertical" in capsys.readouterr().err
     assert table1.main(["--seeds", "a,b"]) == 2
     assert table1.main(["--trials", "0"]) == 2
     result = {"metrics": {"grasp_arc_length_min_m": 0.05, "grasp_arc_length_max_m": 0.95,
@@ -277,3 +277,19 @@ def test_table1_hand_tree_gets_the_trial_scene_and_speed(repo_root, tmp_path):
     assert data["scene"]["cable"]["length_m"] == pytest.approx(1.2)
     assert data["data"]["constants"] == {"speed": 0.025, "distance": 1.0}
     assert data["run"]["max_time_s"] == pytest.approx(70.0)
+
+
+@pytest.mark.slow
+def test_the_lqr_is_what_keeps_the_horizontal_gripper_on_a_straight_cable():
+    """Without the LQR the horizontal gripper's in-hand cable drifts off the gel (~0.35 m);
+    with it the same trial reaches 0.6 m still held."""
+    results = {}
+    for setting in ("horizontal_open", "horizontal"):
+        sim = _sim("horizontal", seed=1)
+        truth = GripperGroundTruth(sim)
+        results[setting] = run_episode(sim, Follower(setting), truth, max_length_m=0.6)
+    assert results["horizontal_open"]["lost"]
+    assert results["horizontal_open"]["moving_range_m"] == pytest.approx(0.0, abs=1e-4)
+    assert not results["horizontal"]["lost"]
+    assert (results["horizontal"]["following_length_m"]
+            > results["horizontal_open"]["following_length_m"] + 0.1)
