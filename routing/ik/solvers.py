@@ -285,6 +285,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
     lam_min = 1e-14 * scale
     nu = 2.0
     S = np.zeros((n, n))
+    s_active = False
     no_fixed = np.zeros(n, dtype=bool)
     was_fixed = no_fixed
     status, converged = "max_iter", False
@@ -324,7 +325,11 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
         if exact and any_fixed:  # KKT: the fixed joints' multipliers must push outward
             mult = (M[fixed].dot(dq) + g[fixed]) * np.where(at_lo[fixed], 1.0, -1.0)
             exact = not _nnz(mult < 0.0)
-        if not exact:  # solve the model on the box exactly
+        if not exact:  # solve the model on the box exactly (needs the full model PD)
+            while not _spd_try(M, g)[1]:
+                lam = max(4.0 * lam, 1e-8 * scale)
+                M = B.copy()
+                M.reshape(-1)[::n + 1] += lam
             dq = box_qp(M, g, lo - q, hi - q, x_start=dq)
             q_new = _clip(q + dq, lo, hi)  # guard against rounding at the bounds
             dq = q_new - q
@@ -332,7 +337,12 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
         else:
             step_fixed = fixed if any_fixed else no_fixed
         pred = -float(g.dot(dq)) - 0.5 * float(dq.dot(B.dot(dq)))
-        if not pred > 0.0:  # no descent direction left on the box: first-order optimal
+        if not pred > 0.0:
+            if s_active:  # the secant term spoilt the model: retry with Gauss-Newton
+                S = np.zeros((n, n))
+                s_active = False
+                continue
+            # Gauss-Newton model has no descent step on the box: first-order optimal
             status, converged, it = "converged (no descent step)", True, it - 1
             break
         if pred <= tol * cost and nu == 2.0:  # model step after an accepted one: done
@@ -344,6 +354,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
         if rho > 0.0:
             g_new = A_new.T.dot(r_new)
             S = _structured_secant(S, dq, g_new - g, (A_new - A).T.dot(r_new))
+            s_active = True
             decrease = cost - cost_new
             q, cost, r, A, g = q_new, cost_new, r_new, A_new, g_new
             was_fixed = step_fixed
@@ -357,6 +368,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
             lam *= nu
             nu *= 2.0
             S = np.zeros((n, n))  # the secant term misled the model: restart from GN
+            s_active = False
             if lam > 1e16 * scale:
                 status, converged = "converged (damping limit)", True
                 break

@@ -138,3 +138,38 @@ def test_bad_q0_and_method(kin):
         solve(kin, INITIAL_Q_RAD, [objs[0], {"tip": "index"}])
     with pytest.raises(IKError, match=r"bounds: expected two arrays of shape \(14,\)"):
         solve(kin, INITIAL_Q_RAD, objs, bounds=(np.zeros(3), np.ones(3)))
+
+
+def test_fast_solutions_are_local_optima_on_random_problems(kin):
+    """Random conflicting objective sets from random starts: the fast solver stops at a
+    first-order optimum on the box (projected gradient ~ 0) that SLSQP cannot improve."""
+    from routing.ik.solvers import Problem
+
+    rng = np.random.default_rng(42)
+    lo, hi = kin.lower_rad, kin.upper_rad
+    lo_m, hi_m = kin.model_bounds()
+    for _ in range(15):
+        q_goal = np.clip(INITIAL_Q_RAD + rng.normal(scale=0.4, size=14), lo, hi)
+        poses = kin.fk(q_goal)
+        h_inv = np.linalg.inv(poses[HAND_FRAME])
+        objs = [
+            TipPoseInWorld("index", poses[INDEX_TIP_FRAME], rng.uniform(0, 100, 6)),
+            TipPoseInHand("index", h_inv @ poses[INDEX_TIP_FRAME], rng.uniform(0, 1, 6),
+                          point_in_tip=[0, -0.012, 0]),
+            TipPoseInHand("thumb", h_inv @ poses[THUMB_TIP_FRAME] @ np.diag([1, -1, -1, 1]),
+                          rng.uniform(0, 1, 6)),
+            RelativeTipPositionInHand(rng.normal(scale=0.03, size=3), rng.uniform(0, 100, 3)),
+            HandPoseInWorld(np.eye(4), [0, 0, 0, *rng.uniform(0, 1, 3)]),
+        ]
+        q0 = np.clip(INITIAL_Q_RAD + rng.normal(scale=0.2, size=14), lo, hi)
+        res = solve(kin, q0, objs, method="fast")
+        assert res.converged, res.status
+        problem = Problem(kin, objs)
+        r0, a0 = problem.residual_jacobian(kin.to_model_q(q0))
+        qm = kin.to_model_q(res.q_rad)
+        r, a = problem.residual_jacobian(qm)
+        g = a.T @ r
+        pg = np.where((qm <= lo_m) & (g > 0), 0, np.where((qm >= hi_m) & (g < 0), 0, g))
+        assert np.abs(pg).max() < 1e-3 * np.abs(a0.T @ r0).max()
+        polished = solve(kin, res.q_rad, objs, method="slsqp", tol=1e-12)
+        assert polished.weighted_error >= res.weighted_error * (1 - 1e-5)
