@@ -27,6 +27,7 @@ from scipy.optimize import minimize
 from routing.tactile.params import TactileParams
 
 N_THETA = 10  # psi(3), xi(3), r, delta_p(3)
+GN_PREDICTOR_STEPS = 1
 
 
 @dataclass(frozen=True)
@@ -188,11 +189,14 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
         m, z_step, f0 = _gauss_newton_model(theta0, pts_t, n0, params)
         # Gauss-Newton predictor from the warm start, projected onto the constraints;
         # taken only when the model predicts a modest decrease (a trust-region guard).
-        if theta0_mm is not None and 0.5 * float(z_step @ z_step) < 0.5 * f0:
+        for _ in range(GN_PREDICTOR_STEPS if theta0_mm is not None else 0):
+            if not 0.5 * float(z_step @ z_step) < 0.5 * f0:
+                break
             t = theta0 + m @ z_step
             t[0:3] /= np.linalg.norm(t[0:3])
             t[3] = mean_x
             theta0 = np.clip(t, lo, hi)
+            m, z_step, f0 = _gauss_newton_model(theta0, pts_t, n0, params)
     else:
         m = np.eye(N_THETA)
     has_lo = np.flatnonzero(np.isfinite(lo))
