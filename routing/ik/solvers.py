@@ -341,8 +341,15 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
             if s_active:  # the secant term spoilt the model: retry with Gauss-Newton
                 S = np.zeros((n, n))
                 s_active = False
+                it -= 1  # no trial point evaluated
                 continue
-            # Gauss-Newton model has no descent step on the box: first-order optimal
+            # Gauss-Newton model without descent on the box: first-order optimal, unless the
+            # projected gradient says otherwise (then damp more: the step tends to -g / lam)
+            pg = np.where(q <= lo, np.minimum(g, 0.0), np.where(q >= hi, np.maximum(g, 0.0), g))
+            if float(np.abs(pg).max()) > 1e-9 * scale and lam < 1e16 * scale:
+                lam *= 10.0
+                it -= 1
+                continue
             status, converged, it = "converged (no descent step)", True, it - 1
             break
         if pred <= tol * cost and nu == 2.0:  # model step after an accepted one: done
