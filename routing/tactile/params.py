@@ -8,6 +8,7 @@ name says ``_mm``; depths are sensor depth units (1 unit ~ 0.1 mm of gel indenta
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -77,14 +78,17 @@ class TactileParams:
 
         for f in fields(self):
             value = getattr(self, f.name)
+            n_want = len(f.default) if isinstance(f.default, tuple) else 0
+            if n_want and not (isinstance(value, tuple) and len(value) == n_want):
+                raise bad(f.name, f"a tuple of {n_want} numbers")
             items = value if isinstance(value, tuple) else (value,)
             for v in items:
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
                     raise bad(f.name, "finite numbers")
         rows, cols = self.image_shape
-        if len(self.image_shape) != 2 or rows < 8 or cols < 8 or int(rows) != rows or int(cols) != cols:
+        if rows < 8 or cols < 8 or int(rows) != rows or int(cols) != cols:
             raise bad("image_shape", "(rows, cols), integers >= 8")
-        if len(self.gel_size_m) != 2 or min(self.gel_size_m) <= 0:
+        if min(self.gel_size_m) <= 0:
             raise bad("gel_size_m", "(x_m, y_m), both > 0")
         for name in ("depth_unit_m", "sigma_factor", "min_elongation", "max_radius_m"):
             if getattr(self, name) <= 0:
@@ -97,10 +101,10 @@ class TactileParams:
             v = getattr(self, name)
             if int(v) != v or not 1 <= v <= min(rows, cols) // 4:
                 raise bad(name, f"an integer in 1..{min(rows, cols) // 4}")
-        lo, hi = self.gap_z_range_m if len(self.gap_z_range_m) == 2 else (1.0, 0.0)
+        lo, hi = self.gap_z_range_m
         if not 0 <= lo <= hi:
             raise bad("gap_z_range_m", "(min_m, max_m) with 0 <= min <= max")
-        if len(self.delta_p_bounds_m) != 3 or min(self.delta_p_bounds_m) < 0:
+        if min(self.delta_p_bounds_m) < 0:
             raise bad("delta_p_bounds_m", "(x_m, y_m, z_m), all >= 0")
         if self.bottom_band_m >= self.gel_size_m[0]:
             raise bad("bottom_band_m", f"less than the gel length {self.gel_size_m[0]} m")

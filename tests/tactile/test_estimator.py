@@ -160,10 +160,17 @@ def test_bad_pose_and_markers_raise_named_errors():
     ("delta_p_bounds_m", (0.002, -0.001, 0.0), "delta_p_bounds_m"),
     ("w_radius", float("nan"), "w_radius"),
     ("bottom_band_m", 0.02, "bottom_band_m"),
+    ("image_shape", (240, 320, 3), "a tuple of 2 numbers"),
+    ("gel_size_m", 0.0143, "a tuple of 2 numbers"),
+    ("point_stride_px", "4", "finite numbers"),
 ])
 def test_bad_parameters_are_named(field, value, words):
     with pytest.raises(ConfigError, match=words):
         TactileParams(**{field: value})
+
+
+def test_numpy_scalars_are_valid_parameters():
+    assert TactileParams(sigma_factor=np.float32(2.5), point_stride_px=np.int64(4)).sigma_factor == 2.5
 
 
 def test_a_line_fit_that_does_not_converge_is_not_reported_as_good(monkeypatch):
