@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
+from routing.errors import TactileError
 from routing.tactile.params import TactileParams
 
 N_THETA = 10  # psi(3), xi(3), r, delta_p(3)
@@ -171,7 +172,7 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
     pts = np.vstack([p0, p1])
     n0 = p0.shape[0]
     if pts.shape[0] < 3:
-        raise ValueError("fit_line needs at least 3 points")
+        raise TactileError(f"fit_line: {pts.shape[0]} contact points, needs at least 3")
     mean_x = float(pts[:, 0].mean())
     bx, by, bz = (b * 1e3 for b in params.delta_p_bounds_m)
     # psi_x <= 1 and |psi_y| <= 1 follow from ||psi|| = 1; as explicit bounds they would be
