@@ -8,7 +8,8 @@ feedback (good contact estimates from the sensors):
   theta -= rate dt when the contact is not good enough for sensing; theta in [15, 50] deg;
 - P control of the fingertips' rotation about H's X (in-plane cable angle, estimate rz) and
   H's Z (out-of-plane angle, estimate ry): R_adjust follows the estimated in-hand pose;
-- the cable is lost after ``lost_timeout_s`` without good contact: FAILURE with a reason.
+- the cable is lost after ``lost_timeout_s`` with no contact at all on either pad: FAILURE
+  with a reason (contact that is only "not good enough" closes the V instead).
 
 Without tactile feedback (``tactile: false`` or sensors that never report contact) the V
 keeps its angle and R_adjust, open loop.
@@ -35,8 +36,9 @@ def _tactile_step(skill, dt: float) -> None:
         return
     est = r.estimate
     now = skill.backend.time_s()
+    if est.good_contact or max(est.n_points) > 0:
+        skill.t_good = now  # some contact: the cable is still at the pads
     if est.good_contact:
-        skill.t_good = now
         # P control of R_adjust towards the in-hand pose: rz (in-plane, about sensor 0's z,
         # which is -X of H) and ry (out-of-plane, about sensor 0's y, which is +Z of H)
         ctl.rx_rad = float(np.clip(ctl.rx_rad - prm["kp_rx_1_s"] * float(est.pose[5]) * dt,
@@ -61,7 +63,7 @@ _FEEDBACK_PARAMS = (
     Param("kp_rz_1_s", "float", unit="Hz", default=2.0, min=0.0, max=50.0,
           doc="P gain of the rotation about H's Z (out-of-plane angle)"),
     Param("lost_timeout_s", "float", unit="s", default=2.0, min=0.04, max=10.0,
-          doc="FAILURE after this long without good contact (tactile on, sensors working)"),
+          doc="FAILURE after this long without any contact (tactile on, sensors working)"),
 )
 
 
@@ -122,7 +124,7 @@ class FollowWhileHolding(ControlledSkill):
         if prm["tactile"]:
             _tactile_step(self, dt)
             if ctl.tactile_seen_contact and now - self.t_good > prm["lost_timeout_s"]:
-                self.feedback_message = (f"cable lost: no good tactile contact for "
+                self.feedback_message = (f"cable lost: no tactile contact on either pad for "
                                          f"{now - self.t_good:.2f} s after {self.s:.3f} m")
                 self._set_output("followed_m", self.s)
                 return Status.FAILURE

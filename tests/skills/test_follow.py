@@ -19,3 +19,22 @@ def test_follow_while_holding_usb_half_metre(speed, tmp_path):
     gained, out = followed_m(ep, "FollowWhileHolding")
     assert out == 0  # the cable never left the pads while following
     assert gained >= 0.48  # the pads slid >= ~0.5 m along the cable (a little is dragged)
+
+
+def test_follow_fails_with_a_reason_when_the_cable_is_really_lost(tmp_path):
+    # lifting straight up pulls the cable out of the V's bottom (ground truth: not between
+    # the pads); the skill must notice from touch alone and fail with "cable lost"
+    text = (TREES / "follow_while_holding.yaml").read_text().replace(
+        "direction: [0, 1, 0]", "direction: [0, 0.2, 1]").replace(
+        "distance: 0.5", "distance: 0.3")
+    path = tmp_path / "lift.yaml"
+    path.write_text(text)
+    ep = run_tree(path, seed=0, max_sim_s=30.0)
+    steps = ep.leaf_steps("FollowWhileHolding")
+    out_t = [t for t, _, between, _ in steps if not between]
+    assert out_t, "the scenario should lose the cable"
+    assert ep.status == Status.FAILURE
+    assert "cable lost" in ep.root.tip().feedback_message
+    # noticed within a few seconds: the pad edges keep touching the leaving cable for a while
+    # (measured 3.9 s after ground truth says "not between the pads"; timeout 2 s)
+    assert steps[-1][0] - out_t[0] < 5.0
