@@ -104,6 +104,21 @@ def bench_configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, metavar="FILE", help="also write the numbers as JSON")
 
 
+def small_op_ns() -> float:
+    """Time of one small numpy op (128 doubles), ns, best of 5 runs of 100 000 (as timeit).
+
+    An indicator of how loaded the shared machine is while benchmarking.
+    """
+    a = np.ones(128)
+    best = float("inf")
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(100_000):
+            a * a  # noqa: B018 - timed on purpose
+        best = min(best, (time.perf_counter() - t0) / 100_000)
+    return best * 1e9
+
+
 def bench(seq_dir: Path, repeat: int = 3, params: TactileParams | None = None) -> dict[str, Any]:
     """Time ``TactileEstimator.estimate`` per frame pair on a preloaded sequence (ms)."""
     if repeat < 1:
@@ -128,12 +143,14 @@ def bench(seq_dir: Path, repeat: int = 3, params: TactileParams | None = None) -
             for k, v in e.stage_ms.items():
                 stages.setdefault(k, []).append(v)
     t = np.array(times)
+    op_ns = small_op_ns()
     best = t.reshape(repeat, len(frames)).min(axis=0) if frames else t
     return {"sequence": str(seq_dir), "frame_pairs": len(frames), "repeat": repeat,
             "median_ms": float(np.median(t)), "p90_ms": float(np.percentile(t, 90)),
             "mean_ms": float(t.mean()), "max_ms": float(t.max()), "target_median_ms": SPEED_TARGET_MS,
             "cpu_median_ms": float(np.median(cpu)),
             "best_of_repeats_median_ms": float(np.median(best)),
+            "numpy_small_op_ns": op_ns,
             "slsqp_iterations_mean": float(np.mean(iters)) if iters else 0.0,
             "meets_target": bool(np.median(t) <= SPEED_TARGET_MS),
             "stage_median_ms": {k: float(np.median(v)) for k, v in stages.items()}}
@@ -151,6 +168,8 @@ def bench_main(args: argparse.Namespace) -> int:
     print(f"  less sensitive to other processes' load: thread CPU time median {r['cpu_median_ms']:.2f} ms, "
           f"median over frames of the best of {r['repeat']} runs {r['best_of_repeats_median_ms']:.2f} ms; "
           f"SLSQP iterations mean {r['slsqp_iterations_mean']:.1f}")
+    print(f"  machine load indicator: one small numpy op takes {r['numpy_small_op_ns']:.0f} ns now "
+          "(about 310 ns on this machine when idle)")
     print("  stage medians: " + ", ".join(f"{k} {v:.3f} ms" for k, v in r["stage_median_ms"].items()))
     if args.json:
         args.json.write_text(json.dumps(r, indent=2) + "\n")
