@@ -49,15 +49,22 @@ def replay(seq_dir: Path, params: TactileParams | None = None, markers: bool = T
     rows: list[dict[str, Any]] = []
     estimates: dict[int, TactileEstimate] = {}
     for i in range(len(seq)):
+        warning = None
         try:
             fr = seq.frame(i, shape=est.params.image_shape, markers=markers)
         except TactileError as exc:
-            rows.append({"frame": i, "good_contact": False, "reason": str(exc), "axis": None, "point": None,
-                         "radius": None, "pose": None, "delta_p": None, "time_ms": 0.0})
-            continue
+            try:  # a bad marker file only costs the shear of that frame
+                fr = seq.frame(i, shape=est.params.image_shape, markers=False)
+                warning = f"{exc}; frame estimated without markers"
+            except TactileError as exc2:
+                rows.append({"frame": i, "good_contact": False, "reason": str(exc2), "axis": None,
+                             "point": None, "radius": None, "pose": None, "delta_p": None, "time_ms": 0.0})
+                continue
         e = est.estimate(fr.depth0, fr.depth1, fr.pose_1_in_0, fr.markers0, fr.markers1)
         estimates[i] = e
         row = e.to_json(frame=i)
+        if warning:
+            row["warning"] = warning
         if seq.timestamps is not None and i < seq.timestamps.size:
             row["timestamp"] = float(seq.timestamps[i])
         rows.append(row)
@@ -81,6 +88,9 @@ def replay_main(args: argparse.Namespace) -> int:
           f"{np.median(times) if times else float('nan'):.2f} ms -> {args.out}")
     for r in missing:
         print(f"warning: frame {r['frame']}: {r['reason']}", file=sys.stderr)
+    for r in rows:
+        if r.get("warning"):
+            print(f"warning: frame {r['frame']}: {r['warning']}", file=sys.stderr)
     ref = seq.reference()
     if ref is not None:
         c = compare(rows, ref)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from routing.cli import main
+from routing.tactile.commands import replay
 from routing.tactile.io import Sequence, read_depth_png, write_depth_png
 from routing.tactile.synthetic import parallel_pose_1_in_0, render_pair
 
@@ -103,6 +104,11 @@ def test_sequence_reads_markers_when_present(synth_seq):
     assert seq.has_markers
     fr = seq.frame(2)
     assert fr.markers0[0].shape == (10, 2) and fr.pose_1_in_0.shape == (4, 4)
+    (root / "tactile_1_marker_pos" / "2.npy").unlink()
+    rows, _ = replay(root)
+    assert rows[2]["good_contact"] and rows[2]["shear_mm"] == [None, None]
+    assert "tactile_1_marker_pos/2.npy: file not found" in rows[2]["warning"]
+    assert rows[1]["shear_mm"][0] is not None and "warning" not in rows[1]
 
 
 def test_bench_prints_the_median_and_writes_json(synth_seq, tmp_path, capsys):
