@@ -295,7 +295,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
         if cost == 0.0:
             status, converged = "converged (zero cost)", True
             break
-        B = H + S
+        B = H + S if s_active else H
         # guess of the active set: joints at a bound whose gradient points out of the box,
         # or that the previous step's box QP kept at the bound
         at_lo = q <= lo
