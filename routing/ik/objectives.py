@@ -97,7 +97,8 @@ def _check_frame_name(frame: object, field: str) -> str:
 
 
 # ---------------------------------------------------------------------------------------
-# the rotation error shared by the pose objectives
+# the rotation error of the pose objectives (helpers for new objectives; the built-in ones
+# inline the same algebra)
 # ---------------------------------------------------------------------------------------
 def rotation_error(R_target: np.ndarray, R_current: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rotation vector of E = R_target @ R_current.T (rad), and E."""
@@ -113,12 +114,13 @@ def rotation_error_jacobian(E: np.ndarray, Jw: np.ndarray) -> np.ndarray:
     return (-pin.Jlog3(E)).dot(Jw)
 
 
-def _pose_error(T_target: np.ndarray, p: np.ndarray, R: np.ndarray
+def _pose_error(p_target: np.ndarray, R_target: np.ndarray, p: np.ndarray, R: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
+    """[p_target - p ; log(R_target R^T)] and E = R_target R^T."""
     e = np.empty(6)
-    np.subtract(T_target[:3, 3], p, out=e[:3])
-    er, E = rotation_error(T_target[:3, :3], R)
-    e[3:] = er
+    np.subtract(p_target, p, out=e[:3])
+    E = R_target.dot(R.T)
+    e[3:] = pin.log3(E)
     return e, E
 
 
@@ -208,10 +210,12 @@ class FramePoseInWorld(_PoseObjective):
     @target.setter
     def target(self, value: object) -> None:
         self._target = check_pose(value, f"{self.name}.target")
+        self._tp = self._target[:3, 3]
+        self._tR = self._target[:3, :3]
 
     def evaluate(self, state, jacobian):
         f = self.frame
-        e, E = _pose_error(self._target, state.point(f, self.point), state.R[f])
+        e, E = _pose_error(self._tp, self._tR, state.point(f, self.point), state.R[f])
         if not jacobian:
             return e, None
         out = np.empty((6, state.q.shape[0]))
@@ -220,7 +224,7 @@ class FramePoseInWorld(_PoseObjective):
         else:
             out[:3] = 0.0
         if self._rot:
-            out[3:] = rotation_error_jacobian(E, state.J[f][3:])
+            np.dot(-pin.Jlog3(E), state.J[f][3:], out=out[3:])
         else:
             out[3:] = 0.0
         return e, out
@@ -274,10 +278,12 @@ class FramePoseInFrame(_PoseObjective):
     @target.setter
     def target(self, value: object) -> None:
         self._target = check_pose(value, f"{self.name}.target")
+        self._tp = self._target[:3, 3]
+        self._tR = self._target[:3, :3]
 
     def evaluate(self, state, jacobian):
         f, h = self.frame, self.reference
-        e, E = _pose_error(self._target, state.point_in(f, h, self.point),
+        e, E = _pose_error(self._tp, self._tR, state.point_in(f, h, self.point),
                            state.rotation_in(f, h))
         if not jacobian:
             return e, None
@@ -287,7 +293,7 @@ class FramePoseInFrame(_PoseObjective):
         else:
             out[:3] = 0.0
         if self._rot:
-            out[3:] = rotation_error_jacobian(E, state.angular_jacobian_in(f, h))
+            np.dot(-pin.Jlog3(E), state.angular_jacobian_in(f, h), out=out[3:])
         else:
             out[3:] = 0.0
         return e, out
