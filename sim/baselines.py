@@ -36,7 +36,7 @@ truth); the episode metrics come from :class:`sim.parallel_gripper.GripperGround
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -170,19 +170,23 @@ def kinematic_model(speed_m_s: float = FOLLOW_SPEED_M_S, dt_s: float = LQR_DT_S,
     return LinearModel(a, b, np.zeros(2), dt_s, speed_m_s, source="kinematic prior")
 
 
-#: Identified with identify_model(seeds=(101, 102)) on the default TrialSetup (553 samples,
-#: one-step RMSE 0.11 mm and 0.015 rad). It says that lateral motion mostly turns the
-#: in-hand cable (B_phi = -0.15 rad per m/s per frame) and drags it along (B_e is 4 % of
-#: the kinematic -dt). Its LQR lost the straight cable after 0.39 m (the fit is closed-loop
-#: data, so the e/phi coupling is biased), so it is kept for reference, not used by default.
+#: Identified with identify_model(seeds=(101, 102)) on the default TrialSetup with the cable
+#: contact of commit 991b25b of sim/cable.py (594 samples, one-step RMSE 0.016 mm and
+#: 0.0027 rad): e barely responds to u within a frame (B_e is 0.7 % of the kinematic -dt:
+#: the friction drags the cable sideways with the gripper) and phi turns with u and e.
+#: Its LQR (K = [-14.4, 0.197]) followed the straight cable 1.0 m (seeds 1, 2; moving range
+#: 0.065 / 0.074 m). A fit on the stiffer contact of 09d65ed lost the cable after 0.39 m,
+#: so the fit is only as good as the contact model it was made on: re-fit (--identify in
+#: examples/experiments/table1.py) after contact changes.
 IDENTIFIED_MODEL = LinearModel(
-    a=np.array([[1.0034689, -0.00030925], [0.92259218, 0.98558434]]),
-    b=np.array([[-0.00174800], [-0.15440166]]),
-    c=np.array([4.5762e-05, 0.0032644]),
-    dt_s=LQR_DT_S, speed_m_s=FOLLOW_SPEED_M_S, n_samples=553, rmse=(1.11e-4, 0.0149),
-    source="identify_model(seeds=(101, 102), duration_s=12)")
-#: The model the LQR uses by default: the kinematic prior (followed 0.6 m of a straight
-#: cable without loss where IDENTIFIED_MODEL lost it at 0.39 m).
+    a=np.array([[1.00789275, -0.00021148], [0.28912997, 0.98945345]]),
+    b=np.array([[-0.00028393], [0.03012066]]),
+    c=np.array([7.6436e-06, 0.0013476]),
+    dt_s=LQR_DT_S, speed_m_s=FOLLOW_SPEED_M_S, n_samples=594, rmse=(1.63e-5, 0.00268),
+    source="identify_model(seeds=(101, 102), duration_s=12) on sim/cable.py 991b25b")
+#: The model the LQR uses by default: the kinematic prior, which does not depend on the
+#: contact parameters (it followed the straight cable 1.0 m in 10 of 10 Table I trials on
+#: both contact models).
 DEFAULT_MODEL = kinematic_model()
 
 
@@ -466,11 +470,3 @@ def identify_model(seeds: tuple[int, ...] = (101, 102), duration_s: float = 12.0
                        rmse=(float(rmse[0]), float(rmse[1])),
                        source=f"identify_model(seeds={tuple(seeds)}, duration_s={duration_s:g})")
 
-
-def with_model(setup: TrialSetup, **changes: Any) -> TrialSetup:
-    """``setup`` with some fields changed (ConfigError naming unknown fields)."""
-    valid = set(TrialSetup.__dataclass_fields__)
-    bad = set(changes) - valid
-    if bad:
-        raise ConfigError(f"TrialSetup: unknown field(s) {', '.join(sorted(bad))}; {choices(valid)}")
-    return replace(setup, **changes)

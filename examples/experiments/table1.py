@@ -293,6 +293,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--shapes", default=",".join(SHAPES), help=f"subset of {','.join(SHAPES)}")
     p.add_argument("--length-m", type=float, default=1.0, help="maximum following length (1.0 m)")
     p.add_argument("--out", type=Path, default=None, help="folder for table1.json and table1.md")
+    p.add_argument("--model", default="prior", help="LQR model: prior (kinematic, default) or "
+                                                    "identified (sim.baselines.IDENTIFIED_MODEL)")
     p.add_argument("--identify", action="store_true",
                    help="re-identify the LQR model from sim rollouts and use it")
     return p
@@ -323,7 +325,10 @@ def _run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--out: {args.out} exists and is not a folder; valid: a folder path")
         args.out.mkdir(parents=True, exist_ok=True)
     setup = baselines.TrialSetup(max_length_m=args.length_m)
-    model = baselines.DEFAULT_MODEL
+    models = {"prior": baselines.DEFAULT_MODEL, "identified": baselines.IDENTIFIED_MODEL}
+    if args.model not in models:
+        raise ConfigError(f"--model: {args.model!r}; {choices(models)}")
+    model = models[args.model]
     if args.identify:
         print("identifying the LQR model ...", flush=True)
         model = baselines.identify_model(setup=setup)

@@ -246,6 +246,8 @@ def test_table1_harness_rejects_bad_options_and_reads_hand_results(repo_root, ca
     assert "valid: hand, horizontal, horizontal_open, vertical" in capsys.readouterr().err
     assert table1.main(["--seeds", "a,b"]) == 2
     assert table1.main(["--trials", "0"]) == 2
+    assert table1.main(["--model", "learned"]) == 2
+    assert "valid: identified, prior" in capsys.readouterr().err
     result = {"metrics": {"grasp_arc_length_min_m": 0.05, "grasp_arc_length_max_m": 0.95,
                           "cable_between_pads": True}, "status": "SUCCESS"}
     m = table1.hand_metrics(json.loads(json.dumps(result)), "straight", 0)
