@@ -146,6 +146,10 @@ class ParallelToV(ControlledSkill):
         ctl = self.ctl
         gap = max(ctl.gel_gap_m(), 1e-4)
         centre = ctl.centre_w()
+        r = ctl.tactile()
+        if r is not None and r.estimate.good_contact:
+            # put the V under the cable where the sensors feel it (pose: the axis at x = 0)
+            centre = ctl.point_in_sensor0_to_w(np.asarray(r.estimate.pose[:3], dtype=float))
         up = ctl.up_w()
         h = float(-V_POINT_IN_TIP[1])  # bottom point below the gel centre, m
         self.bottom = centre - h * up

@@ -46,6 +46,8 @@ class PlaceOnFixture(ControlledSkill):
                   doc="carry speed"),
             Param("press_s", "float", unit="s", default=0.5, min=0.0, max=10.0,
                   doc="time holding the press"),
+            Param("retreat_m", "float", unit="m", default=0.02, min=0.0, max=0.2,
+                  doc="lift of the grasp point after pressing"),
         ),
     )
 
@@ -60,6 +62,7 @@ class PlaceOnFixture(ControlledSkill):
         p0 = ctl.grip_point_w if ctl.grip_point_w is not None else ctl.centre_w()
         self.lines = [Line(p0, self.above, prm["speed_m_s"]),
                       Line(self.above, self.press, 0.5 * prm["speed_m_s"])]
+        self.retreat = self.press + np.array([0.0, 0.0, prm["retreat_m"]])
         self.k = 0
         self.t_seg = self.backend.time_s()
         # the pads' x axes (the held cable) along the slot: H's yaw = slot yaw - 90 deg
@@ -81,5 +84,10 @@ class PlaceOnFixture(ControlledSkill):
                 self.k += 1
                 self.t_seg = self.backend.time_s()
             return Status.RUNNING
-        ctl.hold()
-        return Status.SUCCESS if t >= prm["press_s"] else Status.RUNNING
+        if t < prm["press_s"]:
+            ctl.hold()
+            return Status.RUNNING
+        # retreat straight up
+        u = min(1.0, (t - prm["press_s"]) / max(prm["retreat_m"] / (0.5 * prm["speed_m_s"]), 1e-6))
+        ctl.command_parallel(self.press + u * (self.retreat - self.press), ctl.gap_m)
+        return Status.SUCCESS if u >= 1.0 else Status.RUNNING

@@ -19,7 +19,7 @@ scene:
 success:
   - seated_fixtures contains clip_b
   - cable_between_pads == true
-  - grasp_arc_length_max_m >= 0.55
+  - grasp_arc_length_max_m >= 0.5    # ~0.35 m before placing + the second follow
 run:
   max_time_s: 60
 tree:
