@@ -121,12 +121,15 @@ def overlaps_walls(geom: ClipGeometry, cable_w: np.ndarray, radius_m: float) -> 
 
 
 def _densify(points: np.ndarray, step: float) -> np.ndarray:
-    out = [points[:1]]
-    for a, b in zip(points[:-1], points[1:], strict=True):
-        k = max(1, int(math.ceil(np.linalg.norm(b - a) / step)))
-        t = np.linspace(0, 1, k + 1)[1:, None]
-        out.append(a + t * (b - a))
-    return np.concatenate(out)
+    """The polyline with every segment split into ceil(length / step) equal parts
+    (vectorised: the ground truth calls this at every control cycle)."""
+    pts = np.asarray(points, dtype=float)
+    a, b = pts[:-1], pts[1:]
+    n = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / step).astype(int))
+    seg = np.repeat(np.arange(len(a)), n)
+    k = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + 1
+    t = (k / np.repeat(n, n))[:, None]
+    return np.concatenate([pts[:1], a[seg] + t * (b[seg] - a[seg])])
 
 
 def defaults_xml() -> str:
