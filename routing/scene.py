@@ -171,12 +171,15 @@ class ClampConfig:
     which the cable leaves the clamp (0 = +x of W). ``height_m`` raises the clamped end
     above the table (m, cable axis above its lying height), so that the cable can be grasped
     beside the clamp; the cable leaves the clamp horizontally and drapes down to the table.
+    ``hold_far_end`` clamps the cable's last edge too, where the initial shape puts it (both
+    ends fixed, for shape following); the initial shape then stays at ``height_m`` all along.
     """
 
     position_m: tuple[float, float] = (0.40, -0.45)
     yaw_rad: float = math.pi / 2
     name: str = "clamp"
     height_m: float = 0.0
+    hold_far_end: bool = False
 
 
 @dataclass(frozen=True)
@@ -229,7 +232,7 @@ _CABLE_KEYS = ("preset", "length_m", "shape", "seed", "segment_length_m", "max_c
 _MATERIAL_KEYS = ("diameter_m", "linear_density_kg_m", "young_pa", "poisson", "friction",
                   "damping_s")
 _TOP_KEYS = ("cable", "clamp", "fixtures", "table", "targets", "directions", "name")
-_CLAMP_KEYS = ("position_m", "yaw_rad", "name", "height_m")
+_CLAMP_KEYS = ("position_m", "yaw_rad", "name", "height_m", "hold_far_end")
 _FIXTURE_KEYS = ("name", "position_m", "yaw_rad", "slot_width_m")
 _TABLE_KEYS = ("center_m", "size_m", "top_z_m", "thickness_m", "edge_margin_m")
 
@@ -403,6 +406,11 @@ def _parse_clamp(ctx: _Ctx, data: Any, table: TableConfig) -> ClampConfig:
         kwargs["name"] = _name(ctx, ("clamp", "name"), data["name"])
     if "height_m" in data:
         kwargs["height_m"] = _number(ctx, ("clamp", "height_m"), data["height_m"])
+    if "hold_far_end" in data:
+        if not isinstance(data["hold_far_end"], bool):
+            raise ctx.err(("clamp", "hold_far_end"), f"expected true or false, got "
+                                                     f"{data['hold_far_end']!r}")
+        kwargs["hold_far_end"] = data["hold_far_end"]
     clamp = ClampConfig(**kwargs)
     _check_on_table(ctx, ("clamp", "position_m"), clamp.position_m, table)
     return clamp

@@ -141,6 +141,8 @@ def clamp_drape_m(scene: SceneConfig) -> np.ndarray:
     n = scene.cable.n_vertices
     if h <= 0.0:
         return np.zeros(n)
+    if scene.clamp.hold_far_end:
+        return np.full(n, h)
     s = np.linspace(0.0, scene.cable.length_m, n)
     lead = scene.cable.length_m / (n - 1)
     u = np.clip((s - lead) / DRAPE_LENGTH_M, 0.0, 1.0)
@@ -188,6 +190,7 @@ def cable_xml(scene: SceneConfig, name: str = "cable", extra: str = "") -> str:
     elements = _fmt(np.column_stack([np.arange(n - 1), np.arange(1, n)]).astype(int))
     mass = mat.linear_density_kg_m * scene.cable.length_m
     quat = (math.cos(0.5 * scene.clamp.yaw_rad), 0.0, 0.0, math.sin(0.5 * scene.clamp.yaw_rad))
+    pins = f"0 1 {n - 2} {n - 1}" if scene.clamp.hold_far_end else "0 1"
     rgba = {"usb": ".15 .15 .15 1", "power": ".05 .05 .05 1", "rope": ".85 .75 .55 1",
             "wire": ".8 .2 .1 1", "tube": ".7 .85 .9 1"}.get(mat.name, ".3 .3 .6 1")
     return f"""
@@ -200,7 +203,7 @@ def cable_xml(scene: SceneConfig, name: str = "cable", extra: str = "") -> str:
         <contact condim="{CABLE_CONDIM}" friction="{mat.friction:.6g} 0.005 0.0001"
                  solref="{_fmt(CABLE_SOLREF)}" solimp="{_fmt(contact_solimp(scene))}"
                  priority="{CABLE_PRIORITY}" selfcollide="none"/>
-        <pin id="0 1"/>
+        <pin id="{pins}"/>
       </flexcomp>
     </body>"""
 

@@ -138,3 +138,23 @@ def test_clamp_height_is_parsed_range_checked_and_raises_the_clamped_end():
     assert np.allclose(pts[12:, 2], lying[12:, 2])  # on the table after the drape
     with pytest.raises(ConfigError, match="clamp.height_m"):
         parse_scene({"clamp": {"height_m": 0.5}})
+
+
+def test_hold_far_end_pins_both_ends_at_height():
+    import mujoco
+
+    from sim.world import build_world, cable_vertices
+
+    scene = parse_scene({"cable": {"preset": "power", "length_m": 0.3},
+                         "clamp": {"height_m": 0.05, "hold_far_end": True}})
+    world = build_world(scene, robot=False)
+    data = world.make_data()
+    p0 = cable_vertices(world, data)
+    assert np.allclose(p0[:, 2], p0[0, 2])  # initial shape at the clamp height all along
+    for _ in range(int(0.5 / world.model.opt.timestep)):
+        mujoco.mj_step(world.model, data)
+    p1 = cable_vertices(world, data)
+    assert np.abs(p1[[0, 1, -2, -1]] - p0[[0, 1, -2, -1]]).max() < 1e-6  # both ends held
+    assert p1[:, 2].min() > 0.03  # a 0.3 m power cable sags less than 2 cm between them
+    with pytest.raises(ConfigError, match="hold_far_end"):
+        parse_scene({"clamp": {"hold_far_end": "yes"}})
