@@ -2,7 +2,8 @@ version: 1
 name: recovery
 description: >
   Follow while holding; when the cable is lost (FollowWhileHolding fails), open the hand,
-  re-grasp near the guessed point ahead and continue following (up to 3 attempts).
+  re-grasp beside the clamp (where the cable is raised) and continue following to the
+  target (up to 3 attempts).
 scene:
   cable: {preset: usb, length_m: 1.0}
   clamp: {position_m: [0.40, -0.45], yaw_rad: 1.5708, height_m: 0.05}
@@ -23,7 +24,7 @@ tree:
               - skill: OpenHand
               - skill: RobustGrasp
                 name: regrasp
-                params: {point_m: [0.40, -0.20, 0.03], approach_height_m: 0.04}
+                params: {point_m: [0.40, -0.41, 0.048]}   # beside the clamp, where the cable is raised
               - skill: ParallelToV
                 name: regrasp_v
               # recovered: fail this branch on purpose so that retry re-runs the follow

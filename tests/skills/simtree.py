@@ -27,7 +27,8 @@ class Episode:
 
 
 def run_tree(path: Path, seed: int = 0, max_sim_s: float = 60.0, tactile: str = "gelsight",
-             scene=None) -> Episode:
+             scene=None, hook=None) -> Episode:
+    """``hook(backend, ground_truth, leaf_name)`` is called before every step (disturbances)."""
     tf = load_tree(path)
     bundle = create_backend("sim", scene=scene or tf.scene, seed=seed, tactile=tactile)
     b, gt = bundle.backend, bundle.ground_truth
@@ -44,6 +45,8 @@ def run_tree(path: Path, seed: int = 0, max_sim_s: float = 60.0, tactile: str = 
         tip = root.tip()
         if root.status in (Status.SUCCESS, Status.FAILURE):
             break
+        if hook is not None:
+            hook(b, gt, tip.name if tip else None)
         b.step()
         ep.leaf_log.append((b.time_s(), tip.name if tip else None, gt.cable_between_pads(),
                             gt.grasp_arc_length_m()))
