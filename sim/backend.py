@@ -19,6 +19,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -96,6 +97,7 @@ class SimBackend(Backend):
         self._warned: set[str] = set()
         self._observers: list = []
         self._renderer: mujoco.Renderer | None = None
+        self._viewer: Any = None
         self.stats = {"clipped_commands": 0, "deferred_hand_commands": 0, "steps": 0}
         self._arm_dofs = self._idx.dof_adr[:6]
         self._hand_dofs = self._idx.dof_adr[6:]
@@ -130,6 +132,11 @@ class SimBackend(Backend):
         self._tactile.update(self.model, self.data, t)
         for obs in self._observers:
             obs(t)
+        if self._viewer is not None:
+            if self._viewer.is_running():
+                self._viewer.sync()
+            else:
+                self._viewer = None
         if self._realtime:
             lag = t - (time.perf_counter() - self._wall0)
             if lag > 0:
@@ -193,6 +200,9 @@ class SimBackend(Backend):
     def close(self) -> None:
         """Drop observers and the off-screen renderer (MuJoCo objects go with the backend)."""
         self._observers.clear()
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
@@ -237,11 +247,16 @@ class SimBackend(Backend):
                 f"MUJOCO_GL=egl") from exc
 
     def launch_viewer(self) -> None:
-        """Open MuJoCo's interactive viewer on the live simulation (blocks until closed)."""
+        """Open MuJoCo's passive viewer on the live simulation; it is synced every step and
+        closed with the backend. BackendError when there is no display."""
         require_display()
         import mujoco.viewer
 
-        mujoco.viewer.launch(self.model, self.data)
+        self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+
+    def add_observer(self, callback: Callable[[float], None]) -> None:
+        """Call ``callback(t_s)`` after every control cycle (metrics, recorders; never skills)."""
+        self._observers.append(callback)
 
     # ----------------------------------------------------------------- internals
     def _clip(self, q: np.ndarray, names: tuple[str, ...]) -> tuple[np.ndarray, tuple[str, ...]]:
@@ -294,7 +309,7 @@ class SimGroundTruth:
         self._steps = 0
         self._ever_seated: set[str] = set()
         self._vmax = 0.0
-        backend._observers.append(self._observe)
+        backend.add_observer(self._observe)
 
     def cable_vertices_w(self) -> np.ndarray:
         """(N, 3) cable vertex positions in W, m, from the clamped end."""

@@ -119,7 +119,7 @@ class _LateralRecorder:
         self._poses = sensor_poses_w
         self._start: float | None = None
         self._lat: list[float] = []
-        backend._observers.append(self._observe)
+        backend.add_observer(self._observe)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._truth, name)

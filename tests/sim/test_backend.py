@@ -318,3 +318,30 @@ def test_sim_view_builds_the_scene_and_launches_the_viewer(monkeypatch):
     assert main(["sim", "view", "--preset", "tube", "--shape", "random", "--seed", "4"]) == 0
     assert main(["sim", "view", "--no-robot"]) == 0
     assert launched == [(1, 14), (1, 0)]
+
+
+def test_viewer_is_passive_and_synced_every_step(bundle, monkeypatch):
+    import mujoco.viewer
+
+    class FakeViewer:
+        syncs = 0
+        closed = False
+
+        def is_running(self):
+            return True
+
+        def sync(self):
+            FakeViewer.syncs += 1
+
+        def close(self):
+            FakeViewer.closed = True
+
+    monkeypatch.setenv("DISPLAY", ":0")
+    monkeypatch.setattr(mujoco.viewer, "launch_passive", lambda model, data: FakeViewer())
+    backend = bundle.backend
+    backend.launch_viewer()  # returns at once: the run goes on while the window is open
+    backend.step()
+    backend.step()
+    assert FakeViewer.syncs == 2
+    backend.close()
+    assert FakeViewer.closed
