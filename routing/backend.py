@@ -109,6 +109,40 @@ class JointLimits:
         return out, hit
 
 
+class HandRateLimiter:
+    """The hand's command-rate rule, shared by every backend: at most ``rate_hz`` commands per
+    second; a command that arrives sooner waits for the next allowed instant, newest wins."""
+
+    def __init__(self, rate_hz: float = HAND_COMMAND_RATE_HZ):
+        self.period_s = 1.0 / rate_hz
+        self._last_sent_s = -np.inf
+        self.pending: np.ndarray | None = None
+
+    def _slot_open(self, now_s: float) -> bool:
+        return now_s >= self._last_sent_s + self.period_s - 1e-9
+
+    def offer(self, q: np.ndarray, now_s: float) -> bool:
+        """True when ``q`` may be sent now (it is then marked sent); else it becomes pending."""
+        if self._slot_open(now_s):
+            self.sent(now_s)
+            return True
+        self.pending = q
+        return False
+
+    def take(self, now_s: float) -> np.ndarray | None:
+        """The pending command if it is due at ``now_s`` (marked sent), else None."""
+        if self.pending is None or not self._slot_open(now_s):
+            return None
+        q = self.pending
+        self.sent(now_s)
+        return q
+
+    def sent(self, now_s: float) -> None:
+        """Record a command sent at ``now_s`` (also one that bypassed the limit, e.g. safety)."""
+        self._last_sent_s = now_s
+        self.pending = None
+
+
 class Backend(ABC):
     """Interface that skills use, identical for simulation and hardware.
 

@@ -42,6 +42,7 @@ from routing.backend import (
     Backend,
     BackendBundle,
     CommandReport,
+    HandRateLimiter,
     JointLimits,
     JointState,
     SafePolicy,
@@ -312,28 +313,6 @@ class HardwareConfig:
         )
 
 
-class HandRateLimiter:
-    """Pass commands at most at ``rate_hz``; a faster command is deferred, newest wins."""
-
-    def __init__(self, rate_hz: float = HAND_COMMAND_RATE_HZ):
-        self.period_s = 1.0 / rate_hz
-        self._last_sent_s = -np.inf
-        self.pending: np.ndarray | None = None
-
-    def offer(self, q: np.ndarray, now_s: float) -> bool:
-        """Store ``q``; return True when it may be sent now (else it waits in ``pending``)."""
-        self.pending = q
-        return now_s - self._last_sent_s >= self.period_s - 1e-9
-
-    def take(self, now_s: float) -> np.ndarray | None:
-        """The pending command if it is due at ``now_s`` (and mark it sent)."""
-        if self.pending is None or now_s - self._last_sent_s < self.period_s - 1e-9:
-            return None
-        q, self.pending = self.pending, None
-        self._last_sent_s = now_s
-        return q
-
-
 class HardwareBackend(Backend):
     """The real robot. ``step()`` sleeps until the end of the control cycle."""
 
@@ -395,9 +374,8 @@ class HardwareBackend(Backend):
 
     def command_hand(self, q_rad: np.ndarray) -> CommandReport:
         q, hit = self._clip(q_rad, HAND_JOINT_NAMES)
-        now = self.time_s()
-        if self._limiter.offer(q, now):
-            self._hand.write(self._limiter.take(now))
+        if self._limiter.offer(q, self.time_s()):
+            self._hand.write(q)
             return CommandReport(q, hit)
         return CommandReport(q, hit, deferred=True)
 

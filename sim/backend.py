@@ -33,6 +33,7 @@ from routing.backend import (
     Backend,
     BackendBundle,
     CommandReport,
+    HandRateLimiter,
     JointLimits,
     JointState,
     SafePolicy,
@@ -91,9 +92,7 @@ class SimBackend(Backend):
         self.model.opt.timestep = self._period / self.n_substeps
         self._realtime = realtime
         self._tactile = tactile if tactile is not None else PlaceholderTactile()
-        self._hand_period = 1.0 / HAND_COMMAND_RATE_HZ
-        self._hand_last_t = -math.inf
-        self._hand_pending: np.ndarray | None = None
+        self._hand_limiter = HandRateLimiter(HAND_COMMAND_RATE_HZ)
         self._warned: set[str] = set()
         self._observers: list = []
         self._renderer: mujoco.Renderer | None = None
@@ -121,9 +120,9 @@ class SimBackend(Backend):
 
     def step(self) -> None:
         """Advance one control cycle (``n_substeps`` physics steps)."""
-        if self._hand_pending is not None and self._hand_slot_open():
-            self._apply_hand(self._hand_pending)
-            self._hand_pending = None
+        q_due = self._hand_limiter.take(self.time_s())
+        if q_due is not None:
+            self._apply_hand(q_due)
         for _ in range(self.n_substeps):
             mujoco.mj_step(self.model, self.data)
         self.stats["steps"] += 1
@@ -165,11 +164,9 @@ class SimBackend(Backend):
         """Hand position targets (8,), rad; clipped; applied at most at 90 Hz (else deferred)."""
         q = _as_vector(q_rad, len(HAND_JOINT_NAMES), "command_hand")
         q, clipped = self._clip(q, HAND_JOINT_NAMES)
-        if self._hand_slot_open():
+        if self._hand_limiter.offer(q, self.time_s()):
             self._apply_hand(q)
-            self._hand_pending = None
             return CommandReport(commanded_rad=q.copy(), clipped=clipped)
-        self._hand_pending = q
         self.stats["deferred_hand_commands"] += 1
         return CommandReport(commanded_rad=q.copy(), clipped=clipped, deferred=True)
 
@@ -195,7 +192,7 @@ class SimBackend(Backend):
         if policy == "open":
             q, _ = self._limits.clip(HAND_OPEN_Q_RAD, HAND_JOINT_NAMES)
             self._apply_hand(q)
-        self._hand_pending = None
+        self._hand_limiter.sent(self.time_s())
 
     def close(self) -> None:
         """Drop observers and the off-screen renderer (MuJoCo objects go with the backend)."""
@@ -272,12 +269,8 @@ class SimBackend(Backend):
                                 self._limits.lower_rad[i], self._limits.upper_rad[i])
         return out, clipped
 
-    def _hand_slot_open(self) -> bool:
-        return self.time_s() >= self._hand_last_t + self._hand_period - 1e-9
-
     def _apply_hand(self, q: np.ndarray) -> None:
         self.data.ctrl[self._idx.actuator_id[6:]] = q
-        self._hand_last_t = self.time_s()
 
     def _check_finite(self, where: str) -> None:
         if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
