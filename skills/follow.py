@@ -60,8 +60,9 @@ _FEEDBACK_PARAMS = (
           doc="rate of gripping-angle changes"),
     Param("kp_rx_1_s", "float", unit="Hz", default=2.0, min=0.0, max=50.0,
           doc="P gain of the rotation about H's X (in-plane angle)"),
-    Param("kp_rz_1_s", "float", unit="Hz", default=2.0, min=0.0, max=50.0,
-          doc="P gain of the rotation about H's Z (out-of-plane angle)"),
+    Param("kp_rz_1_s", "float", unit="Hz", default=0.0, min=0.0, max=50.0,
+          doc="P gain of the rotation about H's Z (out-of-plane angle); 0 by default: in "
+              "sim the V keeps it within ~1 deg and the noisy estimate made it worse"),
     Param("lost_timeout_s", "float", unit="s", default=2.0, min=0.04, max=10.0,
           doc="FAILURE after this long without any contact (tactile on, sensors working)"),
 )

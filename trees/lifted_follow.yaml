@@ -20,4 +20,4 @@ tree:
       params: {point_m: [0.40, -0.41, 0.048]}
     - skill: ParallelToV
     - skill: FollowWhileHolding
-      params: {direction: [0.35, 1, 0.45], speed_m_s: 0.05, distance_m: 0.4, tactile: "${params.tactile}"}
+      params: {direction: [0.5, 1, 0.8], speed_m_s: 0.05, distance_m: 0.4, tactile: "${params.tactile}"}
