@@ -8,7 +8,7 @@ from py_trees.common import Status
 from tests.skills.simtree import TREES, followed_m, run_tree
 
 
-@pytest.mark.parametrize("speed", [0.05, pytest.param(0.10, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("speed", [0.05, 0.10])
 def test_follow_while_holding_usb_half_metre(speed, tmp_path):
     text = (TREES / "follow_while_holding.yaml").read_text().replace(
         "speed: 0.05", f"speed: {speed}")
