@@ -37,6 +37,7 @@ REPO = Path(__file__).resolve().parents[2]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from examples.experiments import common  # noqa: E402
 from routing.errors import ConfigError, RoutingError, choices  # noqa: E402
 
 SETTINGS = ("vertical", "horizontal", "hand")
@@ -96,58 +97,12 @@ def _hand_tree_text(tree: Path, shape: str, seed: int, speed_m_s: float, length_
     return yaml.safe_dump(data, sort_keys=False)
 
 
-#: Backend name under which :func:`hand_sim_factory` is registered for the hand runs.
-HAND_BACKEND = "sim-table1"
-
-
-class _LateralRecorder:
-    """Ground truth of the hand's sim backend plus Table I's extra metrics.
-
-    Wraps ``sim.backend.SimGroundTruth`` (all its methods pass through) and observes every
-    control cycle: while the cable is between the fingertips it records the arc length held
-    and the lateral coordinate (x of W: horizontal, perpendicular to the +y following
-    direction) of the midpoint of the two sensor frames. ``metrics()`` adds
-    ``hand_start_arc_m`` (first held arc length), ``hand_lateral_range_m`` (max - min of
-    the lateral coordinate while held) and ``hand_held_cycles``.
-    """
-
-    def __init__(self, truth: Any, backend: Any) -> None:
-        from sim.tactile_placeholder import sensor_poses_w
-
-        self._truth = truth
-        self._backend = backend
-        self._poses = sensor_poses_w
-        self._start: float | None = None
-        self._lat: list[float] = []
-        backend.add_observer(self._observe)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._truth, name)
-
-    def _observe(self, t_s: float) -> None:
-        s = self._truth.grasp_arc_length_m()
-        if s is None:
-            return
-        if self._start is None:
-            self._start = float(s)
-        p0, p1 = self._poses(self._backend.model, self._backend.data)
-        self._lat.append(float(0.5 * (p0[0, 3] + p1[0, 3])))
-
-    def metrics(self) -> dict[str, Any]:
-        out = dict(self._truth.metrics())
-        out["hand_start_arc_m"] = self._start
-        out["hand_lateral_range_m"] = (max(self._lat) - min(self._lat)) if self._lat else None
-        out["hand_held_cycles"] = len(self._lat)
-        return out
-
-
-def hand_sim_factory(**options: Any) -> Any:
-    """``sim.backend.create`` with :class:`_LateralRecorder` around its ground truth."""
-    from sim.backend import create
-
-    bundle = create(**options)
-    bundle.ground_truth = _LateralRecorder(bundle.ground_truth, bundle.backend)
-    return bundle
+#: Backend name under which the hand runs' recorder backend is registered
+#: (``examples.experiments.common.truth_factory``: sim.backend.create with
+#: :class:`~examples.experiments.common.TruthRecorder` around its ground truth, which adds
+#: ``hand_start_arc_m``, ``hand_lateral_range_m``, ``hand_held_cycles`` and more).
+HAND_BACKEND = common.TRUTH_BACKEND
+hand_sim_factory = common.truth_factory
 
 
 def run_hand_trial(shape: str, seed: int, out_dir: Path, *, tree: Path = HAND_TREE,
@@ -158,11 +113,10 @@ def run_hand_trial(shape: str, seed: int, out_dir: Path, *, tree: Path = HAND_TR
     reason = hand_pending_reason(tree)
     if reason is not None:
         return {"status": "pending", "reason": reason, "shape": shape, "seed": seed}
-    from routing.backend import BACKEND_FACTORIES
     from routing.tree.loader import load_tree
     from routing.tree.runner import RunConfig, run_tree
 
-    BACKEND_FACTORIES.setdefault(HAND_BACKEND, f"{__name__}:hand_sim_factory")
+    common.register_truth_backend()
     trial_dir = out_dir / f"hand_{shape}_{seed}"
     trial_dir.mkdir(parents=True, exist_ok=True)
     tree_file = trial_dir / "tree.yaml"

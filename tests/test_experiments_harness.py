@@ -1,0 +1,108 @@
+"""The paper-experiment harness (examples/experiments/paper.py, common.py): overrides,
+ground-truth metrics and the trial record on one very short sim trial."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from examples.experiments import common, paper  # noqa: E402
+from routing.errors import ConfigError  # noqa: E402
+
+FWH = REPO / "trees" / "follow_while_holding.yaml"
+
+
+def test_overrides_replace_what_they_name_and_nothing_else():
+    base = common.tree_with_overrides(FWH)
+    doc = common.tree_with_overrides(
+        FWH, scene={"cable": {"preset": "rope", "shape": "random", "seed": 7}},
+        data={"constants": {"speed": 0.1}}, skill_params={"RobustGrasp": {"f_grip_n": 0.7}},
+        success=["cable_between_pads == true"], max_time_s=12.5)
+    assert doc["scene"]["cable"] == {**base["scene"]["cable"], "preset": "rope",
+                                     "shape": "random", "seed": 7}
+    assert doc["scene"]["clamp"] == base["scene"]["clamp"]  # deep merge keeps siblings
+    assert doc["data"]["constants"]["speed"] == 0.1
+    assert doc["data"]["constants"]["distance"] == base["data"]["constants"]["distance"]
+    grasp = doc["tree"]["sequence"][0]
+    assert grasp["params"]["f_grip_n"] == 0.7 and grasp["params"]["point_m"] == \
+        base["tree"]["sequence"][0]["params"]["point_m"]
+    assert doc["success"] == ["cable_between_pads == true"]
+    assert doc["run"]["max_time_s"] == 12.5
+    assert common.tree_with_overrides(FWH) == base  # the file itself was not changed
+
+
+@pytest.mark.parametrize("kw, word", [
+    ({"data": {"constants": {"sped": 0.1}}}, "data.constants.sped"),
+    ({"data": {"waypoints": {"a": 1}}}, "data.waypoints"),
+    ({"params": {"tactile": False}}, "params.tactile"),
+    ({"skill_params": {"NoSuchSkill": {"x": 1}}}, "NoSuchSkill"),
+])
+def test_overrides_of_missing_fields_are_errors(kw, word):
+    with pytest.raises(ConfigError, match=word.replace(".", r"\.")):
+        common.tree_with_overrides(FWH, **kw)
+
+
+def test_far_end_of_the_shape_following_scene():
+    """The far end computed from the scene equals the end point written in the tree for its
+    own seed (4); another seed gives another curve."""
+    tree = REPO / "trees" / "shape_follow.yaml"
+    doc = common.tree_with_overrides(tree)
+    end = common.initial_far_end_w(doc, seed=0)
+    written = [s for s in doc["tree"]["sequence"] if s.get("skill") == "ShapeFollow"][0]
+    assert end == pytest.approx(written["params"]["end_m"], abs=0.003)
+    p4 = common.initial_cable_points_w(doc, seed=0)
+    p1 = common.initial_cable_points_w(
+        common.tree_with_overrides(tree, scene={"cable": {"seed": 1}}), seed=0)
+    assert abs(p1 - p4).max() > 0.005
+    assert 0.003 < common.max_offset_from_chord_m(p4) < 0.1
+    straight = common.tree_with_overrides(tree, scene={"cable": {"shape": "straight"}})
+    assert common.max_offset_from_chord_m(common.initial_cable_points_w(straight, 0)) < 1e-9
+
+
+def test_one_short_trial_metrics_and_criteria(tmp_path):
+    """5 cm of following at 0.05 m/s: the recorder measures ~5 cm of arc, the cable held all
+    the time, and a criterion that must fail makes the trial fail."""
+    doc = common.tree_with_overrides(FWH, data={"constants": {"speed": 0.05, "distance": 0.05}},
+                                     success=["hand_followed_arc_m >= 0.03",
+                                              "hand_held_fraction >= 0.9",
+                                              "hand_followed_arc_m >= 0.2"],
+                                     max_time_s=15.0)
+    result = common.run_tree_trial(doc, tmp_path / "t", seed=0)
+    assert result["status"] == "SUCCESS", result["reason"]
+    m = result["metrics"]
+    assert m["hand_followed_arc_m"] == pytest.approx(0.05, abs=0.012)
+    assert m["hand_held_fraction"] == 1.0
+    assert m["hand_held_cycles"] >= 0.05 / 0.05 * 80  # >= 1 s of 90 Hz cycles held
+    assert 0.0 <= m["hand_lateral_range_m"] < 0.01
+    assert [c["passed"] for c in result["criteria"]] == [True, True, False]
+    assert result["success"] is False
+    assert (tmp_path / "t" / "result.json").is_file() and (tmp_path / "t" / "tree.yaml").is_file()
+    rec = paper.trial_record(result, {"x": 1}, 0)
+    assert rec["success"] is False and rec["failed_criteria"][0].startswith("hand_followed_arc_m >= 0.2")
+    s = paper.summarise([rec, {**rec, "success": True}])
+    assert s["successes"] == 1 and s["n"] == 2
+    assert s["hand_followed_arc_m"]["mean"] == pytest.approx(m["hand_followed_arc_m"])
+
+
+def test_a_broken_tree_is_a_failed_trial_not_a_crash(tmp_path):
+    doc = common.tree_with_overrides(FWH, skill_params={"FollowWhileHolding": {"speed_m_s": 5.0}})
+    result = common.run_tree_trial(doc, tmp_path / "bad", seed=0)
+    assert result["status"] == "ERROR" and result["success"] is False
+    assert "speed_m_s" in result["reason"]
+
+
+@pytest.mark.parametrize("argv, word", [
+    (["--only", "nope", "--out", "X"], "--only"),
+    (["--seeds", "1,a", "--out", "X"], "--seeds"),
+    (["--trials", "0", "--out", "X"], "--trials"),
+])
+def test_bad_options_exit_2_naming_the_option(argv, word, tmp_path, capsys):
+    argv = [a if a != "X" else str(tmp_path / "o") for a in argv]
+    assert paper.main(argv) == 2
+    assert word in capsys.readouterr().err
