@@ -3,9 +3,12 @@ ground-truth metrics and the trial record on one very short sim trial."""
 
 from __future__ import annotations
 
+import json
+import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
@@ -81,6 +84,13 @@ def test_one_short_trial_metrics_and_criteria(tmp_path):
     assert m["hand_held_cycles"] >= 0.05 / 0.05 * 80  # >= 1 s of 90 Hz cycles held
     assert 0.0 <= m["hand_lateral_range_m"] < 0.01
     assert [c["passed"] for c in result["criteria"]] == [True, True, False]
+    # the follow window (FollowWhileHolding RUNNING, from ticks.jsonl) holds ~1 s of samples
+    (t0, t1), = m["follow_windows_s"]
+    assert t1 - t0 == pytest.approx(1.0, abs=0.1)
+    assert m["follow_held_samples"] == pytest.approx((t1 - t0) * 90, abs=3)
+    assert 0.0 <= m["follow_in_plane_misalign_deg_mean"] <= m["follow_in_plane_misalign_deg_max"] < 20
+    on_disk = json.loads((tmp_path / "t" / "result.json").read_text())
+    assert on_disk["metrics"]["follow_held_samples"] == m["follow_held_samples"]
     assert result["success"] is False
     assert (tmp_path / "t" / "result.json").is_file() and (tmp_path / "t" / "tree.yaml").is_file()
     rec = paper.trial_record(result, {"x": 1}, 0)
@@ -88,6 +98,31 @@ def test_one_short_trial_metrics_and_criteria(tmp_path):
     s = paper.summarise([rec, {**rec, "success": True}])
     assert s["successes"] == 1 and s["n"] == 2
     assert s["hand_followed_arc_m"]["mean"] == pytest.approx(m["hand_followed_arc_m"])
+
+
+def test_windows_and_misalignment_statistics(tmp_path):
+    ticks = tmp_path / "ticks.jsonl"
+    rows = [("/seq/FollowWhileHolding", "INVALID", "RUNNING", 1.0),
+            ("/seq/Other", "INVALID", "RUNNING", 1.5),
+            ("/seq/FollowWhileHolding", "RUNNING", "SUCCESS", 2.0),
+            ("/seq/ShapeFollow", "INVALID", "RUNNING", 3.0)]
+    ticks.write_text("".join(json.dumps({"path": p, "old": o, "new": n, "t_s": t}) + "\n"
+                             for p, o, n, t in rows))
+    w = common.running_windows(ticks, common.FOLLOW_LEAVES)
+    assert w == [(1.0, 2.0), (3.0, math.inf)]
+    series = [(0.5, 90.0, 9.0), (1.0, 2.0, 1.0), (1.9, 4.0, 3.0), (2.5, 80.0, 8.0), (3.5, 6.0, 0.0)]
+    st = common.misalignment_stats(series, w)
+    assert st["follow_held_samples"] == 3
+    assert st["follow_in_plane_misalign_deg_mean"] == pytest.approx(4.0)
+    assert st["follow_in_plane_misalign_deg_max"] == 6.0
+    assert st["follow_out_of_plane_misalign_deg_max"] == 3.0
+    assert common.misalignment_stats(series, [(10.0, 11.0)])["follow_held_samples"] == 0
+    # the tangent angles: a cable along the sensor's x (either sign) is aligned; 45 deg in plane
+    pose = np.eye(4)
+    line = np.array([[-0.02, 0, 0], [0.0, 0, 0], [0.02, 0, 0]])
+    assert common._tangent_angles_deg(line[::-1], pose) == pytest.approx((0.0, 0.0))
+    diag = np.array([[-0.01, -0.01, 0], [0.0, 0, 0], [0.01, 0.01, 0]])
+    assert common._tangent_angles_deg(diag, pose) == pytest.approx((45.0, 0.0))
 
 
 def test_a_broken_tree_is_a_failed_trial_not_a_crash(tmp_path):

@@ -15,6 +15,7 @@ Frames and units: W (world, z up), metres, seconds.
 from __future__ import annotations
 
 import copy
+import json
 import math
 import subprocess
 from collections.abc import Mapping
@@ -42,6 +43,11 @@ class TruthRecorder:
     - ``hand_far_end_min_dist_m`` / ``hand_far_end_final_dist_m``: distance (m) from the
       midpoint to the cable's last vertex (the far end), minimum over the held cycles and at
       the last cycle (None before the first held cycle).
+
+    It also keeps, per held cycle, ``(t_s, in-plane deg, out-of-plane deg)``: the angle of
+    the cable's tangent at the index sensor (closest vertex, central difference) to the
+    sensor's x axis, within the gel plane (x-y) and out of it (``series``, for
+    :func:`misalignment_stats`).
     """
 
     def __init__(self, truth: Any, backend: Any) -> None:
@@ -56,6 +62,7 @@ class TruthRecorder:
         self._cycles_since_start = 0
         self._far_min = math.inf
         self._far_last: float | None = None
+        self.series: list[tuple[float, float, float]] = []
         backend.add_observer(self._observe)
 
     def __getattr__(self, name: str) -> Any:
@@ -72,6 +79,7 @@ class TruthRecorder:
             self._far_last = float(((mid - end) ** 2).sum() ** 0.5)
         if s is None:
             return
+        self.series.append((float(t_s), *_tangent_angles_deg(self._truth.cable_vertices_w(), p0)))
         if self._start is None:
             self._start = float(s)
             self._cycles_since_start = 1
@@ -93,13 +101,65 @@ class TruthRecorder:
         return out
 
 
+def _tangent_angles_deg(vertices_w: Any, pose_sensor_w: Any) -> tuple[float, float]:
+    """(in-plane, out-of-plane) angle (deg, >= 0) of the cable tangent nearest the sensor
+    origin to the sensor's x axis (sign-free: a cable along -x is aligned)."""
+    import numpy as np
+
+    v = np.asarray(vertices_w)
+    p = pose_sensor_w[:3, 3]
+    i = int(np.clip(np.argmin(((v - p) ** 2).sum(1)), 1, len(v) - 2))
+    t = pose_sensor_w[:3, :3].T @ (v[i + 1] - v[i - 1])
+    return (float(np.degrees(np.arctan2(abs(t[1]), abs(t[0])))),
+            float(np.degrees(np.arctan2(abs(t[2]), float(np.hypot(t[0], t[1]))))))
+
+
+_LAST: list[TruthRecorder] = []  # the recorder of the latest truth_factory() call
+
+
 def truth_factory(**options: Any) -> Any:
     """``sim.backend.create(**options)`` with :class:`TruthRecorder` around its ground truth."""
     from sim.backend import create
 
     bundle = create(**options)
     bundle.ground_truth = TruthRecorder(bundle.ground_truth, bundle.backend)
+    _LAST[:] = [bundle.ground_truth]
     return bundle
+
+
+def running_windows(ticks_jsonl: Path, leaf_names: tuple[str, ...]) -> list[tuple[float, float]]:
+    """Backend-time intervals (s) during which a node whose last path component is one of
+    ``leaf_names`` was RUNNING, from a run's ticks.jsonl (an unfinished one ends at +inf)."""
+    out: list[tuple[float, float]] = []
+    open_at: dict[str, float] = {}
+    with open(ticks_jsonl, encoding="utf-8") as fh:
+        for line in fh:
+            e = json.loads(line)
+            path = str(e.get("path", ""))
+            if path.rsplit("/", 1)[-1] not in leaf_names:
+                continue
+            if e.get("new") == "RUNNING" and path not in open_at:
+                open_at[path] = float(e["t_s"])
+            elif e.get("new") != "RUNNING" and path in open_at:
+                out.append((open_at.pop(path), float(e["t_s"])))
+    out += [(t0, math.inf) for t0 in open_at.values()]
+    return sorted(out)
+
+
+def misalignment_stats(series: list[tuple[float, float, float]],
+                       windows: list[tuple[float, float]]) -> dict[str, Any]:
+    """Mean and max (deg) of the in-plane and out-of-plane tangent angles of
+    :class:`TruthRecorder` ``series`` inside ``windows``; Nones when no sample falls inside."""
+    sel = [(a, b) for t, a, b in series if any(t0 <= t <= t1 for t0, t1 in windows)]
+    if not sel:
+        return {"follow_in_plane_misalign_deg_mean": None, "follow_in_plane_misalign_deg_max": None,
+                "follow_out_of_plane_misalign_deg_mean": None,
+                "follow_out_of_plane_misalign_deg_max": None, "follow_held_samples": 0}
+    ins, outs = [a for a, _ in sel], [b for _, b in sel]
+    return {"follow_in_plane_misalign_deg_mean": sum(ins) / len(ins),
+            "follow_in_plane_misalign_deg_max": max(ins),
+            "follow_out_of_plane_misalign_deg_mean": sum(outs) / len(outs),
+            "follow_out_of_plane_misalign_deg_max": max(outs), "follow_held_samples": len(sel)}
 
 
 def register_truth_backend() -> str:
@@ -238,9 +298,15 @@ def max_offset_from_chord_m(points: Any) -> float:
 
 
 # ---------------------------------------------------------------------------- running
+#: Leaves whose RUNNING time is the "follow" window of the misalignment metrics.
+FOLLOW_LEAVES = ("FollowWhileHolding", "ShapeFollow")
+
+
 def run_tree_trial(doc: Mapping[str, Any], trial_dir: Path, seed: int) -> dict[str, Any]:
     """Write ``doc`` to ``trial_dir/tree.yaml``, run it on the recorder backend with episode
     seed ``seed`` and return the runner's result dict (also in ``trial_dir/result.json``).
+    The metrics get the ``follow_*`` misalignment statistics (:func:`misalignment_stats`)
+    over the RUNNING time of the nodes named in :data:`FOLLOW_LEAVES`.
 
     A failure to load or run (someone else's tree or skill) is returned as
     ``{"status": "ERROR", "success": False, "reason": ..., "metrics": None}``, not raised.
@@ -255,10 +321,20 @@ def run_tree_trial(doc: Mapping[str, Any], trial_dir: Path, seed: int) -> dict[s
     trial_dir.mkdir(parents=True, exist_ok=True)
     tree_file = trial_dir / "tree.yaml"
     tree_file.write_text(yaml.safe_dump(dict(doc), sort_keys=False), encoding="utf-8")
+    _LAST.clear()
     try:
         with open(trial_dir / "run.log", "w", encoding="utf-8") as log:
-            return run_tree(load_tree(tree_file), RunConfig(backend=backend, seed=int(seed),
-                                                            out_dir=trial_dir, log_stream=log))
+            result = run_tree(load_tree(tree_file), RunConfig(backend=backend, seed=int(seed),
+                                                              out_dir=trial_dir, log_stream=log))
+        if _LAST and isinstance(result.get("metrics"), dict):
+            result["metrics"]["follow_windows_s"] = [
+                [t0, None if math.isinf(t1) else t1]
+                for t0, t1 in running_windows(trial_dir / "ticks.jsonl", FOLLOW_LEAVES)]
+            result["metrics"].update(misalignment_stats(
+                _LAST[0].series, running_windows(trial_dir / "ticks.jsonl", FOLLOW_LEAVES)))
+            (trial_dir / "result.json").write_text(json.dumps(result, indent=2) + "\n",
+                                                   encoding="utf-8")
+        return result
     except Exception as exc:  # noqa: BLE001 - someone else's tree/skill: report, do not crash
         return {"status": "ERROR", "success": False, "reason": f"{type(exc).__name__}: {exc}",
                 "metrics": None, "seed": seed}

@@ -213,7 +213,9 @@ EXPERIMENTS: dict[str, Experiment] = {
 TRIAL_METRICS = ("hand_followed_arc_m", "hand_held_fraction", "hand_start_arc_m",
                  "hand_lateral_range_m", "hand_far_end_min_dist_m", "cable_between_pads",
                  "grasp_arc_length_max_m", "fraction_between_pads", "seated_fixtures",
-                 "ever_seated_fixtures")
+                 "ever_seated_fixtures", "follow_in_plane_misalign_deg_mean",
+                 "follow_in_plane_misalign_deg_max", "follow_out_of_plane_misalign_deg_mean",
+                 "follow_out_of_plane_misalign_deg_max")
 
 
 # ---------------------------------------------------------------------------- trials
@@ -263,7 +265,8 @@ def run_cell(exp: Experiment, cell: Cell, seeds: list[int], out: Path, resume: b
 def summarise(trials: list[dict[str, Any]]) -> dict[str, Any]:
     """Successes, and mean/min/max of the followed arc length and held fraction."""
     out: dict[str, Any] = {"n": len(trials), "successes": sum(t["success"] for t in trials)}
-    for key in ("hand_followed_arc_m", "hand_held_fraction", "hand_far_end_min_dist_m"):
+    for key in ("hand_followed_arc_m", "hand_held_fraction", "hand_far_end_min_dist_m",
+                "follow_in_plane_misalign_deg_mean", "follow_in_plane_misalign_deg_max"):
         vals = [t["metrics"][key] for t in trials if isinstance(t["metrics"].get(key), (int, float))]
         out[key] = ({"mean": sum(vals) / len(vals), "min": min(vals), "max": max(vals)}
                     if vals else None)
@@ -291,12 +294,16 @@ def markdown(exp: Experiment, cells: dict[str, dict[str, Any]], state: dict[str,
     if short:
         lines += [f"**Fewer trials than requested ({n_requested}) in: {', '.join(short)}.**", ""]
     lines += ["| cell | success (sim) | paper | followed arc m, mean (min..max) | held fraction | "
-              "closest to far end m |", "| --- | --- | --- | --- | --- | --- |"]
+              "closest to far end m | in-plane misalign. deg: mean of means / max of maxes |",
+              "| --- | --- | --- | --- | --- | --- | --- |"]
     for lab, c in cells.items():
         s = c["summary"]
+        mis_mean, mis_max = s["follow_in_plane_misalign_deg_mean"], s["follow_in_plane_misalign_deg_max"]
+        mis = "-" if mis_mean is None or mis_max is None else \
+            f"{mis_mean['mean']:.1f} / {mis_max['max']:.1f}"
         lines.append(f"| {lab} | {s['successes']}/{s['n']} | {c['paper']} | "
                      f"{_fmt(s['hand_followed_arc_m'])} | {_fmt(s['hand_held_fraction'], 2)} | "
-                     f"{_fmt(s['hand_far_end_min_dist_m'])} |")
+                     f"{_fmt(s['hand_far_end_min_dist_m'])} | {mis} |")
     lines += ["", "| cell | seed | result | status | followed m | held | note |",
               "| --- | --- | --- | --- | --- | --- | --- |"]
     for lab, c in cells.items():
