@@ -105,19 +105,20 @@ def _with_criteria(doc: dict[str, Any], extra: list[str], keep_tree_criteria: bo
 
 
 # ---------------------------------------------------------------------------- cells
-def _shape_cell(preset: str) -> Cell:
+def _shape_cell(preset: str, cable_extra: dict[str, Any] | None = None,
+                max_time_s: float | None = None) -> Cell:
     tree = TREES / "shape_follow.yaml"
 
     def make(seed: int) -> tuple[dict[str, Any], dict[str, Any]]:
         from routing.scene import DLO_PRESETS
 
-        doc = common.tree_with_overrides(
-            tree, scene={"cable": {"preset": preset, "shape": "random", "seed": int(seed)}})
+        cable = {"preset": preset, "shape": "random", "seed": int(seed), **(cable_extra or {})}
+        doc = common.tree_with_overrides(tree, scene={"cable": cable})
         pts = common.initial_cable_points_w(doc, seed)
         end = [float(v) for v in pts[-1]]
         gap = DLO_PRESETS[preset].diameter_m + 0.001
         doc = common.tree_with_overrides(
-            tree, scene={"cable": {"preset": preset, "shape": "random", "seed": int(seed)}},
+            tree, scene={"cable": cable}, max_time_s=max_time_s,
             skill_params={"ShapeFollow": {"end_m": end, "gap_m": gap}})
         return _with_criteria(doc, SHAPE_CRITERIA, False), {
             "end_m": end, "gap_m": gap, "shape_max_offset_m": common.max_offset_from_chord_m(pts)}
@@ -179,6 +180,13 @@ EXPERIMENTS: dict[str, Experiment] = {
         "trees/shape_follow.yaml: 0.3 m cable, both ends clamped at 5 cm, random planar curve "
         "(peak curvature 6 1/m) from the trial seed; ShapeFollow end_m = the far end's initial "
         "position, gap_m = diameter + 1 mm", [_shape_cell("power"), _shape_cell("usb")]),
+    "shape_curved": Experiment(
+        "shape_curved", "Diagnostic (not in the paper): shape following on stronger curves",
+        TREES / "shape_follow.yaml", SHAPE_CRITERIA,
+        "as shape but a 0.5 m cable with peak curvature 10 1/m (3-7 cm from the chord "
+        "instead of 0.6-1.6 cm), time limit 60 s",
+        [_shape_cell(p, {"length_m": 0.5, "max_curvature_1_m": 10.0}, 60.0)
+         for p in ("power", "usb")]),
     "dlos": Experiment(
         "dlos", "Sec. IV-C-2 generalisation to five DLOs", TREES / "follow_while_holding.yaml",
         FOLLOW_CRITERIA,
@@ -264,7 +272,8 @@ def run_cell(exp: Experiment, cell: Cell, seeds: list[int], out: Path, resume: b
 
 def summarise(trials: list[dict[str, Any]]) -> dict[str, Any]:
     """Successes, and mean/min/max of the followed arc length and held fraction."""
-    out: dict[str, Any] = {"n": len(trials), "successes": sum(t["success"] for t in trials)}
+    out: dict[str, Any] = {"n": len(trials), "successes": sum(t["success"] for t in trials),
+                           "root_successes": sum(t["status"] == "SUCCESS" for t in trials)}
     for key in ("hand_followed_arc_m", "hand_held_fraction", "hand_far_end_min_dist_m",
                 "follow_in_plane_misalign_deg_mean", "follow_in_plane_misalign_deg_max"):
         vals = [t["metrics"][key] for t in trials if isinstance(t["metrics"].get(key), (int, float))]
@@ -293,24 +302,25 @@ def markdown(exp: Experiment, cells: dict[str, dict[str, Any]], state: dict[str,
     short = [lab for lab, c in cells.items() if c["summary"]["n"] < n_requested]
     if short:
         lines += [f"**Fewer trials than requested ({n_requested}) in: {', '.join(short)}.**", ""]
-    lines += ["| cell | success (sim) | paper | followed arc m, mean (min..max) | held fraction | "
-              "closest to far end m | in-plane misalign. deg: mean of means / max of maxes |",
-              "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines += ["| cell | success (sim) | paper | tree root SUCCESS | followed arc m, mean (min..max) | "
+              "held fraction | closest to far end m | in-plane misalign. deg: mean of means / "
+              "max of maxes |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for lab, c in cells.items():
         s = c["summary"]
         mis_mean, mis_max = s["follow_in_plane_misalign_deg_mean"], s["follow_in_plane_misalign_deg_max"]
         mis = "-" if mis_mean is None or mis_max is None else \
             f"{mis_mean['mean']:.1f} / {mis_max['max']:.1f}"
         lines.append(f"| {lab} | {s['successes']}/{s['n']} | {c['paper']} | "
-                     f"{_fmt(s['hand_followed_arc_m'])} | {_fmt(s['hand_held_fraction'], 2)} | "
+                     f"{s['root_successes']}/{s['n']} | {_fmt(s['hand_followed_arc_m'])} | "
+                     f"{_fmt(s['hand_held_fraction'], 2)} | "
                      f"{_fmt(s['hand_far_end_min_dist_m'])} | {mis} |")
     lines += ["", "| cell | seed | result | status | followed m | held | note |",
               "| --- | --- | --- | --- | --- | --- | --- |"]
     for lab, c in cells.items():
         for t in c["trials"]:
             m = t["metrics"]
-            note = "" if t["success"] else (("; ".join(t["failed_criteria"]) or t["reason"] or "")
-                                            .replace("|", "/"))[:160]
+            why = t["reason"] if t["status"] != "SUCCESS" else "; ".join(t["failed_criteria"])
+            note = "" if t["success"] else str(why or "").replace("|", "/")[:200]
             if exp.name == "routing":
                 note += f" (ever seated: {', '.join(m.get('ever_seated_fixtures') or []) or 'none'})"
             lines.append(f"| {lab} | {t['seed']} | {'ok' if t['success'] else 'FAIL'} | "
