@@ -141,3 +141,9 @@ def test_bad_options_exit_2_naming_the_option(argv, word, tmp_path, capsys):
     argv = [a if a != "X" else str(tmp_path / "o") for a in argv]
     assert paper.main(argv) == 2
     assert word in capsys.readouterr().err
+
+
+def test_git_state_names_whole_paths():
+    st = common.git_state(("examples", "tests"))
+    assert st["commit"] is None or len(st["commit"]) >= 7
+    assert all(p.split("/")[0] in ("examples", "tests") for p in st["dirty"]), st["dirty"]

@@ -346,10 +346,11 @@ def git_state(paths: tuple[str, ...] = ("skills", "trees", "sim", "routing", "ex
     def git(*args: str) -> str:
         try:
             return subprocess.run(["git", *args], cwd=REPO, capture_output=True, text=True,
-                                  timeout=20).stdout.strip()
+                                  timeout=20).stdout
         except (OSError, subprocess.SubprocessError):
             return ""
 
+    # porcelain lines are "XY PATH": two status columns, a space, the path
     dirty = [line[3:] for line in git("status", "--porcelain", "--", *paths).splitlines()
-             if line.strip()]
-    return {"commit": git("rev-parse", "--short", "HEAD") or None, "dirty": dirty}
+             if len(line) > 3]
+    return {"commit": git("rev-parse", "--short", "HEAD").strip() or None, "dirty": dirty}

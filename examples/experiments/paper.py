@@ -294,17 +294,19 @@ def markdown(exp: Experiment, cells: dict[str, dict[str, Any]], state: dict[str,
              n_requested: int) -> str:
     """The experiment's table (successes next to the paper's) and the per-trial list."""
     lines = [f"# {exp.title} (simulation)", "",
-             f"Measured at commit {state['commit']}"
+             f"Code: commit {state['commit']}"
              + (f" with uncommitted changes in {', '.join(state['dirty'])}" if state["dirty"] else "")
-             + f"; {state['date']}.", "", f"Set-up: {exp.setup}.", "",
+             + f" (at the process start, {state['date']}).", "", f"Set-up: {exp.setup}.", "",
              "Success = tree root SUCCESS and all criteria: "
              + "; ".join(f"`{c}`" for c in cells[next(iter(cells))]["criteria"]) + ".", ""]
     short = [lab for lab, c in cells.items() if c["summary"]["n"] < n_requested]
     if short:
         lines += [f"**Fewer trials than requested ({n_requested}) in: {', '.join(short)}.**", ""]
+    far = exp.name.startswith("shape")  # the far-end distance means something there only
     lines += ["| cell | success (sim) | paper | tree root SUCCESS | followed arc m, mean (min..max) | "
-              "held fraction | closest to far end m | in-plane misalign. deg: mean of means / "
-              "max of maxes |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+              "held fraction | " + ("closest to far end m | " if far else "")
+              + "in-plane misalign. deg: mean of means / max of maxes |",
+              "| --- | --- | --- | --- | --- | --- | " + ("--- | " if far else "") + "--- |"]
     for lab, c in cells.items():
         s = c["summary"]
         mis_mean, mis_max = s["follow_in_plane_misalign_deg_mean"], s["follow_in_plane_misalign_deg_max"]
@@ -313,7 +315,7 @@ def markdown(exp: Experiment, cells: dict[str, dict[str, Any]], state: dict[str,
         lines.append(f"| {lab} | {s['successes']}/{s['n']} | {c['paper']} | "
                      f"{s['root_successes']}/{s['n']} | {_fmt(s['hand_followed_arc_m'])} | "
                      f"{_fmt(s['hand_held_fraction'], 2)} | "
-                     f"{_fmt(s['hand_far_end_min_dist_m'])} | {mis} |")
+                     + (f"{_fmt(s['hand_far_end_min_dist_m'])} | " if far else "") + f"{mis} |")
     lines += ["", "| cell | seed | result | status | followed m | held | note |",
               "| --- | --- | --- | --- | --- | --- | --- |"]
     for lab, c in cells.items():
@@ -329,10 +331,18 @@ def markdown(exp: Experiment, cells: dict[str, dict[str, Any]], state: dict[str,
     return "\n".join(lines) + "\n"
 
 
-def run_experiment(exp: Experiment, seeds: list[int], out: Path, resume: bool) -> dict[str, Any]:
-    """Run every cell of ``exp``; write ``out/NAME.json`` and ``out/NAME.md``; return the doc."""
+def code_state() -> dict[str, Any]:
+    """The commit and uncommitted files now, with the UTC time (call it at process start:
+    the modules are loaded then)."""
+    return dict(common.git_state(), date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
+
+
+def run_experiment(exp: Experiment, seeds: list[int], out: Path, resume: bool,
+                   state: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Run every cell of ``exp``; write ``out/NAME.json`` and ``out/NAME.md``; return the doc.
+    ``state``: :func:`code_state` at process start (default: now)."""
     t0 = time.perf_counter()
-    state = dict(common.git_state(), date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
+    state = state or code_state()
     cells: dict[str, dict[str, Any]] = {}
     for cell in exp.cells:
         trials = run_cell(exp, cell, seeds, out, resume)
@@ -396,8 +406,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.out.exists() and not args.out.is_dir():
             raise ConfigError(f"--out: {args.out} exists and is not a folder; valid: a folder path")
         args.out.mkdir(parents=True, exist_ok=True)
+        state = code_state()
         for n in names:
-            run_experiment(EXPERIMENTS[n], seeds, args.out, args.resume)
+            run_experiment(EXPERIMENTS[n], seeds, args.out, args.resume, state)
     except RoutingError as exc:
         print(f"paper: error: {exc}", file=sys.stderr)
         return 2
