@@ -187,13 +187,18 @@ class FixtureConfig:
     """A cable clip on the table: a slot along the fixture's x axis.
 
     ``position_m`` (x, y) in W of the slot centre, ``yaw_rad`` the slot direction
-    (0 = +x of W). ``slot_width_m`` defaults (None) to 0.9 x the cable diameter.
+    (0 = +x of W). ``slot_width_m`` defaults (None) to 0.9 x the cable diameter ("lips")
+    or 1.05 x ("flaps"). ``height_m`` (m) raises the clip on a post (slot bottom at
+    table top + height_m). ``entrance``: "lips" (rigid lips, 0.75 d) or "flaps" (a V-shaped
+    lead-in 3 d wide over two spring flaps that open downwards only: a one-way entrance).
     """
 
     name: str
     position_m: tuple[float, float]
     yaw_rad: float = 0.0
     slot_width_m: float | None = None
+    height_m: float = 0.0
+    entrance: str = "lips"
 
 
 @dataclass(frozen=True)
@@ -233,7 +238,9 @@ _MATERIAL_KEYS = ("diameter_m", "linear_density_kg_m", "young_pa", "poisson", "f
                   "damping_s")
 _TOP_KEYS = ("cable", "clamp", "fixtures", "table", "targets", "directions", "name")
 _CLAMP_KEYS = ("position_m", "yaw_rad", "name", "height_m", "hold_far_end")
-_FIXTURE_KEYS = ("name", "position_m", "yaw_rad", "slot_width_m")
+_FIXTURE_KEYS = ("name", "position_m", "yaw_rad", "slot_width_m", "height_m", "entrance")
+#: Entrance styles of a clip (sim.fixtures).
+FIXTURE_ENTRANCES = ("flaps", "lips")
 _TABLE_KEYS = ("center_m", "size_m", "top_z_m", "thickness_m", "edge_margin_m")
 
 #: Valid ranges (inclusive lower, inclusive upper) of numeric fields; None = unbounded.
@@ -440,7 +447,13 @@ def _parse_fixtures(ctx: _Ctx, data: Any, table: TableConfig, clamp_name: str
         slot = None
         if item.get("slot_width_m") is not None:
             slot = _number(ctx, path + ("slot_width_m",), item["slot_width_m"])
-        out.append(FixtureConfig(name=name, position_m=pos, yaw_rad=yaw, slot_width_m=slot))
+        height = _number(ctx, path + ("height_m",), item.get("height_m", 0.0))
+        entrance = item.get("entrance", "lips")
+        if entrance not in FIXTURE_ENTRANCES:
+            raise ctx.err(path + ("entrance",), f"unknown clip entrance {entrance!r}; "
+                                                f"{choices(FIXTURE_ENTRANCES)}")
+        out.append(FixtureConfig(name=name, position_m=pos, yaw_rad=yaw, slot_width_m=slot,
+                                 height_m=height, entrance=entrance))
     return tuple(out)
 
 

@@ -7,7 +7,13 @@ diameter, so the cable is squeezed) and two lips at the top narrow the entrance 
 geoms have contact priority 2 (above the cable's 1), so their friction (rubber insert,
 mu 1.0) and their stiffer solref/solimp apply to cable-clip contacts.
 
-Clip frame F: origin at the slot centre on the table top, x along the slot, z up.
+A clip with ``entrance: flaps`` has instead a V-shaped lead-in (3 d wide at the top, 45 deg
+walls) over two thin spring flaps hinged at the walls: pushed from above they swing down
+(the cable passes with ~0.02-0.05 N), from below they rest on their joint stop (a
+one-way entrance). ``height_m`` puts a clip on a post.
+
+Clip frame F: origin at the slot centre on the slot bottom (table top + height_m), x along
+the slot, z up.
 """
 
 from __future__ import annotations
@@ -30,6 +36,16 @@ DEFAULT_SLOT_RATIO = 0.9
 #: Entrance (between the lips) over cable diameter.
 LIP_RATIO = 0.75
 TABLE_FRICTION = 0.5
+#: Flap clips: seat width / d (default), entrance between the closed flaps / d, top of
+#: the lead-in / d, flap thickness (m), hinge stiffness (N m/rad) and preload angle (rad).
+FLAP_SLOT_RATIO = 1.05
+FLAP_ENTRANCE_RATIO = 0.5
+FUNNEL_TOP_RATIO = 3.0
+FLAP_THICKNESS_M = 0.0005
+FLAP_STIFFNESS_NM_RAD = 2e-5
+FLAP_PRELOAD_RAD = 1.0
+#: Friction of the flaps (as the clip; lower values lose the cable under the 1 N pulls).
+FLAP_FRICTION = 1.0
 
 
 @dataclass(frozen=True)
@@ -45,6 +61,9 @@ class ClipGeometry:
     lip_bottom_m: float
     wall_top_m: float
     length_m: float = CLIP_LENGTH_M
+    entrance_style: str = "lips"
+    height_m: float = 0.0
+    diameter_m: float = 0.0
 
     def to_frame(self, points_w: np.ndarray) -> np.ndarray:
         """(N, 3) world points (m) expressed in the clip frame F."""
@@ -57,11 +76,22 @@ class ClipGeometry:
 def clip_geometry(fixture: FixtureConfig, scene: SceneConfig) -> ClipGeometry:
     """The clip dimensions for ``fixture`` sized to the scene's cable."""
     dia = scene.cable.material.diameter_m
+    base = scene.table.top_z_m + fixture.height_m
+    if fixture.entrance == "flaps":
+        slot = (fixture.slot_width_m if fixture.slot_width_m is not None
+                else FLAP_SLOT_RATIO * dia)
+        hinge = 1.1 * dia
+        return ClipGeometry(name=fixture.name, position_m=fixture.position_m,
+                            yaw_rad=fixture.yaw_rad, top_z_m=base, slot_width_m=slot,
+                            entrance_m=FLAP_ENTRANCE_RATIO * dia, lip_bottom_m=hinge,
+                            wall_top_m=hinge + 0.5 * FLAP_THICKNESS_M, entrance_style="flaps",
+                            height_m=fixture.height_m, diameter_m=dia)
     slot = fixture.slot_width_m if fixture.slot_width_m is not None else DEFAULT_SLOT_RATIO * dia
     entrance = min(LIP_RATIO * dia, 0.85 * slot)
     return ClipGeometry(name=fixture.name, position_m=fixture.position_m, yaw_rad=fixture.yaw_rad,
-                        top_z_m=scene.table.top_z_m, slot_width_m=slot, entrance_m=entrance,
-                        lip_bottom_m=1.02 * dia, wall_top_m=1.02 * dia + max(0.3 * dia, 0.0008))
+                        top_z_m=base, slot_width_m=slot, entrance_m=entrance,
+                        lip_bottom_m=1.02 * dia, wall_top_m=1.02 * dia + max(0.3 * dia, 0.0008),
+                        height_m=fixture.height_m, diameter_m=dia)
 
 
 def _fmt(values) -> str:
@@ -82,6 +112,15 @@ def clip_xml(geom: ClipGeometry) -> str:
     parts = [f'<body name="fixture_{geom.name}" pos="{_fmt([*geom.position_m, geom.top_z_m])}" '
              f'quat="{_fmt(quat)}">',
              f'  <site name="fixture_{geom.name}" size="0.002" rgba="0 1 0 0.5"/>']
+    if geom.height_m > 0:
+        half_w = 0.5 * geom.slot_width_m + CLIP_WALL_M + 2 * FLAP_THICKNESS_M
+        parts.append(f'  <geom name="fixture_{geom.name}_post" {cls} type="box" '
+                     f'size="{_fmt([half_l, half_w, 0.5 * geom.height_m])}" '
+                     f'pos="{_fmt([0, 0, -0.5 * geom.height_m])}"/>')
+    if geom.entrance_style == "flaps":
+        parts.extend(_flap_parts(geom, cls))
+        parts.append("</body>")
+        return "\n    ".join(parts)
     for side, sign in (("l", 1.0), ("r", -1.0)):
         parts.append(f'  <geom name="fixture_{geom.name}_wall_{side}" {cls} type="box" '
                      f'size="{_fmt([half_l, 0.5 * CLIP_WALL_M, wall_hz])}" '
@@ -92,6 +131,47 @@ def clip_xml(geom: ClipGeometry) -> str:
                          f'pos="{_fmt([0, sign * lip_y, lip_z])}"/>')
     parts.append("</body>")
     return "\n    ".join(parts)
+
+
+def _flap_parts(geom: ClipGeometry, cls: str) -> list[str]:
+    """Walls, 45 deg lead-in plates and two hinged spring flaps of a flap clip (frame F)."""
+    half_l = 0.5 * geom.length_m
+    t = FLAP_THICKNESS_M
+    wp = 0.5 * geom.slot_width_m + t + 0.0001          # inner face of the walls
+    y_h = wp - 0.5 * t - 0.0002     # hinge line (flap mid-plane), clear of the wall when open
+    flap_l = y_h - 0.5 * geom.entrance_m
+    z_h = geom.lip_bottom_m
+    top = 0.5 * FUNNEL_TOP_RATIO * geom.diameter_m
+    h_f = max(top - wp, 0.001)
+    slope = math.sqrt(2.0) * h_f
+    th = 0.001
+    out = []
+    for side, sign in (("l", 1.0), ("r", -1.0)):
+        out.append(f'  <geom name="fixture_{geom.name}_wall_{side}" {cls} type="box" '
+                   f'size="{_fmt([half_l, 0.5 * CLIP_WALL_M, 0.5 * geom.wall_top_m])}" '
+                   f'pos="{_fmt([0, sign * (wp + 0.5 * CLIP_WALL_M), 0.5 * geom.wall_top_m])}"/>')
+        a = sign * math.pi / 4   # plate's y axis along (0, sign, 1)/sqrt(2)
+        n = np.array([0.0, -math.sin(a), math.cos(a)])   # plate normal into the funnel
+        # the plate starts 0.3 mm above the wall top, clear of the flap's swept region
+        c = (np.array([0.0, sign * (wp + 0.5 * h_f), geom.wall_top_m + 0.0003 + 0.5 * h_f])
+             - 0.5 * th * n)
+        q = (math.cos(0.5 * a), math.sin(0.5 * a), 0.0, 0.0)
+        out.append(f'  <geom name="fixture_{geom.name}_lead_{side}" {cls} type="box" '
+                   f'size="{_fmt([half_l, 0.5 * slope, 0.5 * th])}" '
+                   f'pos="{_fmt(c)}" quat="{_fmt(q)}"/>')
+        out.append(f'  <body name="fixture_{geom.name}_flap_{side}" '
+                   f'pos="{_fmt([0, sign * y_h, z_h])}">')
+        out.append(f'    <joint name="fixture_{geom.name}_flap_{side}" type="hinge" '
+                   f'axis="{_fmt([sign, 0, 0])}" limited="true" range="0 90" '   # degrees (MJCF default)
+                   f'stiffness="{FLAP_STIFFNESS_NM_RAD:g}" '
+                   f'springref="{-math.degrees(FLAP_PRELOAD_RAD):.6g}" '
+                   f'damping="2e-06" armature="2e-08" solreflimit="0.004 1"/>')
+        out.append(f'    <geom name="fixture_{geom.name}_flap_{side}" {cls} type="box" '
+                   f'size="{_fmt([half_l, 0.5 * flap_l, 0.5 * t])}" '
+                   f'pos="{_fmt([0, -sign * 0.5 * flap_l, 0])}" friction="{FLAP_FRICTION:g} 0.005 0.0001" '
+                   f'rgba=".9 .5 .2 1"/>')
+        out.append('  </body>')
+    return out
 
 
 def seated(geom: ClipGeometry, cable_w: np.ndarray, radius_m: float) -> bool:

@@ -243,3 +243,19 @@ def test_cable_stays_seated_while_a_v_follows_away_along_it():
             lost_v += not between_pads(verts, tuple(pads), r)[0]
     assert np.isfinite(data.qpos).all()
     assert lost_clip == 0 and lost_v == 0, (lost_clip, lost_v)
+
+
+def test_a_flap_clip_keeps_the_cable_under_1n_pulls_and_its_flaps_open_downwards_only():
+    """entrance: flaps (V lead-in over two spring flaps): pressed in, the cable stays seated
+    under 1 N sideways, up and along; the flap hinges are limited to 0 .. 90 deg (rad)."""
+    world = _press_scene(entrance="flaps")
+    model = world.model
+    ranges = [model.jnt_range[j] for j in range(model.njnt)
+              if "flap" in (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or "")]
+    assert len(ranges) == 2
+    for r in ranges:
+        assert r[0] == pytest.approx(0.0) and r[1] == pytest.approx(math.pi / 2)
+    res = _press_and_pull(world)
+    assert res["finite"] and not res["before"]
+    assert all(res[k] for k in ("pressed", "released", "pull_sideways", "pull_up",
+                                "pull_along")), res
