@@ -240,7 +240,8 @@ def trial_record(result: dict[str, Any], info: dict[str, Any], seed: int) -> dic
 
 
 def run_cell(exp: Experiment, cell: Cell, seeds: list[int], out: Path, resume: bool,
-             log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+             log: Callable[[str], None] = print, state: dict[str, Any] | None = None
+             ) -> list[dict[str, Any]]:
     """Run every seed of one cell; with ``resume``, reuse a trial of ``out`` whose tree.yaml
     is exactly the one this run would write."""
     import yaml
@@ -255,10 +256,15 @@ def run_cell(exp: Experiment, cell: Cell, seeds: list[int], out: Path, resume: b
         if resume and cached.is_file() and same_tree:
             result = json.loads(cached.read_text(encoding="utf-8"))
             how = "reused"
+            code = (json.loads((tdir / "code.json").read_text(encoding="utf-8"))
+                    if (tdir / "code.json").is_file() else {"commit": "unknown", "dirty": []})
         else:
             result = common.run_tree_trial(doc, tdir, seed)
             how = "ran"
+            code = dict(state or code_state())
+            (tdir / "code.json").write_text(json.dumps(code) + "\n", encoding="utf-8")
         rec = trial_record(result, info, seed)
+        rec["code"] = code
         trials.append(rec)
         m = rec["metrics"]
         arc = m.get("hand_followed_arc_m")
@@ -290,13 +296,19 @@ def _fmt(v: Any, nd: int = 3) -> str:
     return "-" if v is None else str(v)
 
 
+def _code_text(code: dict[str, Any]) -> str:
+    dirty = code.get("dirty") or []
+    return (f"{code.get('commit')}" + (f" + uncommitted {', '.join(dirty)}" if dirty else "")
+            + (f" ({code['date']})" if code.get("date") else ""))
+
+
 def markdown(exp: Experiment, cells: dict[str, dict[str, Any]], state: dict[str, Any],
              n_requested: int) -> str:
     """The experiment's table (successes next to the paper's) and the per-trial list."""
     lines = [f"# {exp.title} (simulation)", "",
-             f"Code: commit {state['commit']}"
-             + (f" with uncommitted changes in {', '.join(state['dirty'])}" if state["dirty"] else "")
-             + f" (at the process start, {state['date']}).", "", f"Set-up: {exp.setup}.", "",
+             "Code of the trials (commit, uncommitted files, when the process started): "
+             + "; ".join(sorted({_code_text(t.get("code") or {}) for c in cells.values()
+                                 for t in c["trials"]})) + ".", "", f"Set-up: {exp.setup}.", "",
              "Success = tree root SUCCESS and all criteria: "
              + "; ".join(f"`{c}`" for c in cells[next(iter(cells))]["criteria"]) + ".", ""]
     short = [lab for lab, c in cells.items() if c["summary"]["n"] < n_requested]
@@ -345,7 +357,7 @@ def run_experiment(exp: Experiment, seeds: list[int], out: Path, resume: bool,
     state = state or code_state()
     cells: dict[str, dict[str, Any]] = {}
     for cell in exp.cells:
-        trials = run_cell(exp, cell, seeds, out, resume)
+        trials = run_cell(exp, cell, seeds, out, resume, state=state)
         crit = [] if not trials else None
         if trials:
             doc, _ = cell.make(seeds[0])
@@ -353,7 +365,7 @@ def run_experiment(exp: Experiment, seeds: list[int], out: Path, resume: bool,
         cells[cell.label] = {"paper": cell.paper, "criteria": crit, "trials": trials,
                              "summary": summarise(trials)}
     doc = {"experiment": exp.name, "title": exp.title, "tree": str(exp.tree.relative_to(REPO)),
-           "setup": exp.setup, "seeds": seeds, "git": state, "cells": cells,
+           "setup": exp.setup, "seeds": seeds, "process_code": state, "cells": cells,
            "wall_s": time.perf_counter() - t0}
     (out / f"{exp.name}.json").write_text(json.dumps(doc, indent=2, default=str) + "\n",
                                           encoding="utf-8")
