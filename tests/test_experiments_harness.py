@@ -86,6 +86,7 @@ def test_one_short_trial_metrics_and_criteria(tmp_path):
     assert [c["passed"] for c in result["criteria"]] == [True, True, False]
     # the follow window (FollowWhileHolding RUNNING, from ticks.jsonl) holds ~1 s of samples
     (t0, t1), = m["follow_windows_s"]
+    assert m["hand_first_held_s"] < t0 < t1 <= m["hand_last_held_s"] + 0.02
     assert t1 - t0 == pytest.approx(1.0, abs=0.1)
     assert m["follow_held_samples"] == pytest.approx((t1 - t0) * 90, abs=3)
     assert 0.0 <= m["follow_in_plane_misalign_deg_mean"] <= m["follow_in_plane_misalign_deg_max"] < 20
@@ -108,7 +109,12 @@ def test_windows_and_misalignment_statistics(tmp_path):
             ("/seq/ShapeFollow", "INVALID", "RUNNING", 3.0)]
     ticks.write_text("".join(json.dumps({"path": p, "old": o, "new": n, "t_s": t}) + "\n"
                              for p, o, n, t in rows))
-    w = common.running_windows(ticks, common.FOLLOW_LEAVES)
+    result = {"node_durations": {"/seq/FollowWhileHolding": {"type": "FollowWhileHolding"},
+                                 "/seq/Other": {"type": "Wait"},
+                                 "/seq/ShapeFollow": {"type": "ShapeFollow"}}}
+    paths = common.follow_paths(result, common.FOLLOW_SKILLS)
+    assert paths == {"/seq/FollowWhileHolding", "/seq/ShapeFollow"}
+    w = common.running_windows(ticks, paths)
     assert w == [(1.0, 2.0), (3.0, math.inf)]
     series = [(0.5, 90.0, 9.0), (1.0, 2.0, 1.0), (1.9, 4.0, 3.0), (2.5, 80.0, 8.0), (3.5, 6.0, 0.0)]
     st = common.misalignment_stats(series, w)

@@ -42,7 +42,9 @@ class TruthRecorder:
     - ``hand_held_fraction``: held cycles / cycles since the first held one;
     - ``hand_far_end_min_dist_m`` / ``hand_far_end_final_dist_m``: distance (m) from the
       midpoint to the cable's last vertex (the far end), minimum over the held cycles and at
-      the last cycle (None before the first held cycle).
+      the last cycle (None before the first held cycle);
+    - ``hand_first_held_s`` / ``hand_last_held_s``: backend time (s) of the first and the
+      last held cycle.
 
     It also keeps, per held cycle, ``(t_s, in-plane deg, out-of-plane deg)``: the angle of
     the cable's tangent at the index sensor (closest vertex, central difference) to the
@@ -98,6 +100,8 @@ class TruthRecorder:
         out["hand_held_fraction"] = held / self._cycles_since_start if held else 0.0
         out["hand_far_end_min_dist_m"] = self._far_min if held else None
         out["hand_far_end_final_dist_m"] = self._far_last
+        out["hand_first_held_s"] = self.series[0][0] if self.series else None
+        out["hand_last_held_s"] = self.series[-1][0] if self.series else None
         return out
 
 
@@ -127,16 +131,22 @@ def truth_factory(**options: Any) -> Any:
     return bundle
 
 
-def running_windows(ticks_jsonl: Path, leaf_names: tuple[str, ...]) -> list[tuple[float, float]]:
-    """Backend-time intervals (s) during which a node whose last path component is one of
-    ``leaf_names`` was RUNNING, from a run's ticks.jsonl (an unfinished one ends at +inf)."""
+def follow_paths(result: Mapping[str, Any], skills: tuple[str, ...]) -> set[str]:
+    """Paths of the nodes of a run result (``node_durations``) that are one of ``skills``."""
+    return {p for p, v in (result.get("node_durations") or {}).items()
+            if isinstance(v, Mapping) and v.get("type") in skills}
+
+
+def running_windows(ticks_jsonl: Path, paths: set[str]) -> list[tuple[float, float]]:
+    """Backend-time intervals (s) during which one of the nodes ``paths`` was RUNNING, from a
+    run's ticks.jsonl (an interval still open at the end ends at +inf)."""
     out: list[tuple[float, float]] = []
     open_at: dict[str, float] = {}
     with open(ticks_jsonl, encoding="utf-8") as fh:
         for line in fh:
             e = json.loads(line)
             path = str(e.get("path", ""))
-            if path.rsplit("/", 1)[-1] not in leaf_names:
+            if path not in paths:
                 continue
             if e.get("new") == "RUNNING" and path not in open_at:
                 open_at[path] = float(e["t_s"])
@@ -298,15 +308,15 @@ def max_offset_from_chord_m(points: Any) -> float:
 
 
 # ---------------------------------------------------------------------------- running
-#: Leaves whose RUNNING time is the "follow" window of the misalignment metrics.
-FOLLOW_LEAVES = ("FollowWhileHolding", "ShapeFollow")
+#: Skills whose RUNNING time is the "follow" window of the misalignment metrics.
+FOLLOW_SKILLS = ("FollowWhileHolding", "ShapeFollow")
 
 
 def run_tree_trial(doc: Mapping[str, Any], trial_dir: Path, seed: int) -> dict[str, Any]:
     """Write ``doc`` to ``trial_dir/tree.yaml``, run it on the recorder backend with episode
     seed ``seed`` and return the runner's result dict (also in ``trial_dir/result.json``).
     The metrics get the ``follow_*`` misalignment statistics (:func:`misalignment_stats`)
-    over the RUNNING time of the nodes named in :data:`FOLLOW_LEAVES`.
+    over the RUNNING time of the nodes of the skills :data:`FOLLOW_SKILLS` (any node name).
 
     A failure to load or run (someone else's tree or skill) is returned as
     ``{"status": "ERROR", "success": False, "reason": ..., "metrics": None}``, not raised.
@@ -327,11 +337,10 @@ def run_tree_trial(doc: Mapping[str, Any], trial_dir: Path, seed: int) -> dict[s
             result = run_tree(load_tree(tree_file), RunConfig(backend=backend, seed=int(seed),
                                                               out_dir=trial_dir, log_stream=log))
         if _LAST and isinstance(result.get("metrics"), dict):
-            result["metrics"]["follow_windows_s"] = [
-                [t0, None if math.isinf(t1) else t1]
-                for t0, t1 in running_windows(trial_dir / "ticks.jsonl", FOLLOW_LEAVES)]
-            result["metrics"].update(misalignment_stats(
-                _LAST[0].series, running_windows(trial_dir / "ticks.jsonl", FOLLOW_LEAVES)))
+            windows = running_windows(trial_dir / "ticks.jsonl", follow_paths(result, FOLLOW_SKILLS))
+            result["metrics"]["follow_windows_s"] = [[t0, None if math.isinf(t1) else t1]
+                                                     for t0, t1 in windows]
+            result["metrics"].update(misalignment_stats(_LAST[0].series, windows))
             (trial_dir / "result.json").write_text(json.dumps(result, indent=2) + "\n",
                                                    encoding="utf-8")
         return result

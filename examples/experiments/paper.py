@@ -223,7 +223,8 @@ TRIAL_METRICS = ("hand_followed_arc_m", "hand_held_fraction", "hand_start_arc_m"
                  "grasp_arc_length_max_m", "fraction_between_pads", "seated_fixtures",
                  "ever_seated_fixtures", "follow_in_plane_misalign_deg_mean",
                  "follow_in_plane_misalign_deg_max", "follow_out_of_plane_misalign_deg_mean",
-                 "follow_out_of_plane_misalign_deg_max")
+                 "follow_out_of_plane_misalign_deg_max", "hand_first_held_s", "hand_last_held_s",
+                 "follow_windows_s")
 
 
 # ---------------------------------------------------------------------------- trials
