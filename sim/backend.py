@@ -302,6 +302,9 @@ class SimGroundTruth:
         self._steps = 0
         self._ever_seated: set[str] = set()
         self._vmax = 0.0
+        #: arc length between the pads when a fixture was first seated (m), and the max after
+        self._s_at_seat: float | None = None
+        self._s_max_after_seat = -math.inf
         backend.add_observer(self._observe)
 
     def cable_vertices_w(self) -> np.ndarray:
@@ -337,7 +340,10 @@ class SimGroundTruth:
 
     def metrics(self) -> dict[str, Any]:
         """Episode metrics: arc-length range reached between the pads (m), time between the
-        pads (s), seated fixtures now and ever, max cable vertex speed (m/s), sim time (s)."""
+        pads (s), seated fixtures now and ever, max cable vertex speed (m/s), sim time (s),
+        ``followed_after_seated_m``: max arc length between the pads after the first time a
+        clip was seated minus the arc length there at that time (None: never seated with the
+        cable between the pads; the arc length is taken at the first cycle with it between)."""
         scene = self._world.scene
         return {
             "sim_time_s": float(self._data.time),
@@ -349,6 +355,8 @@ class SimGroundTruth:
             "seated_fixtures": sorted(f.name for f in scene.fixtures
                                       if self.seated_in_fixture(f.name)),
             "ever_seated_fixtures": sorted(self._ever_seated),
+            "followed_after_seated_m": (None if self._s_at_seat is None
+                                        else max(0.0, self._s_max_after_seat - self._s_at_seat)),
             "max_cable_speed_m_s": self._vmax,
             "cable_preset": scene.cable.preset,
             "cable_length_m": scene.cable.length_m,
@@ -364,6 +372,10 @@ class SimGroundTruth:
         for f in self._world.clips:
             if f not in self._ever_seated and self.seated_in_fixture(f):
                 self._ever_seated.add(f)
+        if self._ever_seated and ok:
+            if self._s_at_seat is None:
+                self._s_at_seat = s
+            self._s_max_after_seat = max(self._s_max_after_seat, s)
         adr = self._model.flex_vertadr[self._world.flex_id]
         num = self._model.flex_vertnum[self._world.flex_id]
         bodies = self._model.flex_vertbodyid[adr:adr + num]

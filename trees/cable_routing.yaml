@@ -20,6 +20,7 @@ success:
   - seated_fixtures contains clip_b
   - cable_between_pads == true
   - grasp_arc_length_max_m >= 0.5    # ~0.35 m before placing + the second follow
+  - followed_after_seated_m >= 0.15  # the second follow, after the cable was seated
 run:
   max_time_s: 60
 tree:

@@ -259,3 +259,31 @@ def test_a_flap_clip_keeps_the_cable_under_1n_pulls_and_its_flaps_open_downwards
     assert res["finite"] and not res["before"]
     assert all(res[k] for k in ("pressed", "released", "pull_sideways", "pull_up",
                                 "pull_along")), res
+
+
+def test_followed_after_seated_metric_counts_arc_length_gained_after_the_first_seating():
+    """SimGroundTruth.metrics()['followed_after_seated_m']: None until a clip is seated with
+    the cable between the pads; then max arc length between the pads - the first one."""
+    from sim.backend import create
+
+    scene = parse_scene({"cable": {"length_m": 0.6},
+                         "fixtures": [{"name": "off", "position_m": [0.7, 0.3]}]})
+    bundle = create(scene, tactile="placeholder", settle_s=0.0)
+    gt = bundle.ground_truth
+    state = {"seated": False, "arc": 0.0}
+    gt.seated_in_fixture = lambda name: state["seated"]
+    gt._between = lambda: (True, state["arc"])
+
+    def observe(arc_m: float, seated_now: bool) -> None:
+        state["arc"], state["seated"] = arc_m, seated_now
+        gt._observe(0.0)
+
+    observe(0.10, False)
+    observe(0.12, False)
+    assert gt.metrics()["followed_after_seated_m"] is None
+    for arc in (0.30, 0.35, 0.32):  # 0.30 at the first seated cycle
+        observe(arc, True)
+    for arc in (0.50, 0.41):  # leaving the clip later does not reset it
+        observe(arc, False)
+    assert gt.metrics()["followed_after_seated_m"] == pytest.approx(0.50 - 0.30)
+    assert gt.metrics()["ever_seated_fixtures"] == ["off"]
