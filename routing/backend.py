@@ -46,6 +46,10 @@ HAND_COMMAND_RATE_HZ = 90.0
 
 TACTILE_SHAPE: tuple[int, int] = (240, 320)
 
+#: Stiffness of the LEAP Hand's current-based position loop with the LEAP default P gain,
+#: N m/rad (derivation: sim/models/fanuc_leaphand/README.md). Eq. (2) divides by it.
+HAND_KP_NM_PER_RAD = 2.12
+
 SafePolicy = Literal["open", "hold"]
 
 
@@ -201,6 +205,14 @@ class Backend(ABC):
 
     def close(self) -> None:  # noqa: B027 - optional hook
         """Release devices or simulation resources."""
+
+    def hand_kp_nm_per_rad(self) -> float:
+        """Stiffness kp of the hand's position servos, N m/rad (tau = kp (q_d - q) - kv qdot).
+
+        Eq. (2) of the force control divides by it; a backend whose servo gains differ from
+        the LEAP Hand default overrides this.
+        """
+        return HAND_KP_NM_PER_RAD
 
     def robot_q(self) -> np.ndarray:
         """The 14 IK variables (arm, index, thumb) from the measured state, rad."""

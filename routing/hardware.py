@@ -37,6 +37,7 @@ from routing.backend import (
     ARM_JOINT_NAMES,
     HAND_COMMAND_RATE_HZ,
     HAND_JOINT_NAMES,
+    HAND_KP_NM_PER_RAD,
     ROBOT_JOINT_NAMES,
     TACTILE_SHAPE,
     Backend,
@@ -123,6 +124,11 @@ class LeapHandSettings:
     motor_ids: tuple[int, ...] = tuple(int(n) for n in HAND_JOINT_NAMES)
     #: Positions (rad, URDF convention) held by the fixed middle and ring fingers.
     fixed_ids: tuple[int, ...] = (4, 5, 6, 7, 8, 9, 10, 11)
+
+    def kp_nm_per_rad(self) -> float:
+        """Servo stiffness in N m/rad: P gain / 128 (mA per pulse) x 4096 / 2 pi (pulse/rad)
+        x 0.52 N m/A (XC330-M288 stall point); the LEAP default 800 gives 2.12 N m/rad."""
+        return self.kp / 128.0 * DXL_TICKS_PER_REV / TWO_PI * 1e-3 * 0.52
 
 
 def rad_to_ticks(q_rad: np.ndarray) -> np.ndarray:
@@ -320,7 +326,8 @@ class HardwareBackend(Backend):
 
     def __init__(self, arm: ArmDriver, hand: HandDriver, tactile: tuple[TactileDriver, TactileDriver],
                  limits: JointLimits, model_path: Path, control_rate_hz: float = HAND_COMMAND_RATE_HZ,
-                 clock: Any = time.monotonic, sleep: Any = time.sleep, t0: float | None = None):
+                 clock: Any = time.monotonic, sleep: Any = time.sleep, t0: float | None = None,
+                 hand_kp_nm_per_rad: float = HAND_KP_NM_PER_RAD):
         self._arm, self._hand, self._tactile = arm, hand, tactile
         self._limits = limits
         self._model_path = model_path
@@ -330,6 +337,7 @@ class HardwareBackend(Backend):
         self._next_tick = self._t0 + self._period
         self._limiter = HandRateLimiter()
         self._warned: set[str] = set()
+        self._hand_kp_nm_per_rad = hand_kp_nm_per_rad
 
     @property
     def control_period_s(self) -> float:
@@ -391,6 +399,9 @@ class HardwareBackend(Backend):
     def joint_limits(self) -> JointLimits:
         return self._limits
 
+    def hand_kp_nm_per_rad(self) -> float:
+        return self._hand_kp_nm_per_rad
+
     def robot_model_path(self) -> Path:
         return self._model_path
 
@@ -450,5 +461,6 @@ def create(scene: Any = None, seed: int = 0, hardware_config: str | Path | None 
     t0 = time.monotonic()
     sensors = tuple(GelSightMiniDriver(i, dev, depth_model, lambda: time.monotonic() - t0)
                     for i, dev in enumerate(cfg.tactile_devices))
-    backend = HardwareBackend(arm, hand, sensors, limits, ROBOT_XML, cfg.control_rate_hz, t0=t0)
+    backend = HardwareBackend(arm, hand, sensors, limits, ROBOT_XML, cfg.control_rate_hz, t0=t0,
+                              hand_kp_nm_per_rad=cfg.hand.kp_nm_per_rad())
     return BackendBundle(backend=backend, ground_truth=None, info={"hardware_config": str(path)})

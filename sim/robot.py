@@ -23,6 +23,7 @@ from routing.backend import (
     HAND_COMMAND_RATE_HZ,
     HAND_FRAME,
     HAND_JOINT_NAMES,
+    HAND_KP_NM_PER_RAD,
     INDEX_JOINT_NAMES,
     INDEX_TIP_FRAME,
     ROBOT_JOINT_NAMES,
@@ -93,9 +94,8 @@ GEL_SIZE_M: tuple[float, float] = (0.0143, 0.0186)
 #: Gel pad thickness, m: the pad occupies -GEL_THICKNESS_M <= z <= 0 of the sensor frame.
 GEL_THICKNESS_M = 0.003
 
-#: LEAP Hand joint stiffness of the Dynamixel current-based position loop, N m/rad. The paper's
-#: force control q_d = q + kp^-1 J^T F uses this value (README "Actuation" for the derivation).
-HAND_KP_NM_PER_RAD = 2.12
+# HAND_KP_NM_PER_RAD (routing.backend, re-exported here) is the hand actuators' kp in the MJCF;
+# the paper's force control q_d = q + kp^-1 J^T F uses it (README "Actuation": derivation).
 #: Velocity gain of the hand servos, N m s/rad.
 HAND_KV_NM_S_PER_RAD = 0.08
 #: Torque limit of the hand servos (actuator forcerange), N m.

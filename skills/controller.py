@@ -47,8 +47,6 @@ from routing.ik import (
 from routing.ik.tasks import INITIAL_Q_RAD, V_SHAPE_POINT_IN_TIP, rot_x, rot_z
 from routing.tactile import TactileEstimator
 
-#: Servo stiffness of the LEAP Hand position controller, N m/rad (robot README).
-HAND_KP_NM_PER_RAD = 2.12
 #: Bottom point of each tip used for the V (tip frame, m): 12 mm below the sensor centre.
 V_POINT_IN_TIP = np.asarray(V_SHAPE_POINT_IN_TIP, dtype=float)
 #: Point of each tip used for a parallel grasp (tip frame, m): the gel centre.
@@ -97,7 +95,7 @@ class ArmHandController:
     bottoms) or "parallel" (force at the gel centres).
     """
 
-    def __init__(self, backend: Backend, kp_nm_per_rad: float = HAND_KP_NM_PER_RAD,
+    def __init__(self, backend: Backend, kp_nm_per_rad: float | None = None,
                  method: str = "fast") -> None:
         self.backend = backend
         self.kin = RobotKinematics(backend.robot_model_path())
@@ -106,7 +104,7 @@ class ArmHandController:
             raise ConfigError(f"controller: backend joints {lim.names} differ from the IK model's "
                               f"{self.kin.joint_names}")
         self.limits = lim
-        self.kp = float(kp_nm_per_rad)
+        self.kp = float(backend.hand_kp_nm_per_rad() if kp_nm_per_rad is None else kp_nm_per_rad)
         self.tau_max = np.asarray(lim.torque_nm[6:], dtype=float)
         self.method = method
         self._perm = self.kin.from_model_q(np.arange(self.kin.nq)).astype(int)

@@ -215,3 +215,10 @@ def test_create_without_config_says_what_is_needed(monkeypatch):
     monkeypatch.delenv("ROUTING_HARDWARE_CONFIG", raising=False)
     with pytest.raises(BackendError, match="--hardware-config"):
         create()
+
+
+def test_hand_kp_from_the_dynamixel_gain_matches_the_model():
+    from routing.backend import HAND_KP_NM_PER_RAD
+
+    assert LeapHandSettings().kp_nm_per_rad() == pytest.approx(HAND_KP_NM_PER_RAD, rel=0.01)
+    assert LeapHandSettings(kp=400).kp_nm_per_rad() == pytest.approx(HAND_KP_NM_PER_RAD / 2, rel=0.01)
