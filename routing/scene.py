@@ -191,6 +191,9 @@ class FixtureConfig:
     or 1.05 x ("flaps"). ``height_m`` (m) raises the clip on a post (slot bottom at
     table top + height_m). ``entrance``: "lips" (rigid lips, 0.75 d) or "flaps" (a V-shaped
     lead-in 3 d wide over two spring flaps that open downwards only: a one-way entrance).
+    ``flap_stiffness_nm_rad`` (N m/rad, "flaps" only) is the flaps' hinge stiffness; None
+    = sim.fixtures.FLAP_STIFFNESS_NM_RAD (2e-5: ~0.2 N to enter, holds 1 N pulls); 2e-6
+    lets a cable resting on the flaps in (the demo), but it holds much weaker pulls.
     """
 
     name: str
@@ -199,6 +202,7 @@ class FixtureConfig:
     slot_width_m: float | None = None
     height_m: float = 0.0
     entrance: str = "lips"
+    flap_stiffness_nm_rad: float | None = None
 
 
 @dataclass(frozen=True)
@@ -238,7 +242,8 @@ _MATERIAL_KEYS = ("diameter_m", "linear_density_kg_m", "young_pa", "poisson", "f
                   "damping_s")
 _TOP_KEYS = ("cable", "clamp", "fixtures", "table", "targets", "directions", "name")
 _CLAMP_KEYS = ("position_m", "yaw_rad", "name", "height_m", "hold_far_end")
-_FIXTURE_KEYS = ("name", "position_m", "yaw_rad", "slot_width_m", "height_m", "entrance")
+_FIXTURE_KEYS = ("name", "position_m", "yaw_rad", "slot_width_m", "height_m", "entrance",
+                 "flap_stiffness_nm_rad")
 #: Entrance styles of a clip (sim.fixtures).
 FIXTURE_ENTRANCES = ("flaps", "lips")
 _TABLE_KEYS = ("center_m", "size_m", "top_z_m", "thickness_m", "edge_margin_m")
@@ -260,6 +265,7 @@ _RANGES: dict[str, tuple[float | None, float | None, bool]] = {
     "edge_margin_m": (0.0, 0.2, False),
     "top_z_m": (-1.0, 1.0, False),
     "height_m": (0.0, 0.3, False),
+    "flap_stiffness_nm_rad": (1e-7, 1e-3, False),
 }
 
 
@@ -452,8 +458,16 @@ def _parse_fixtures(ctx: _Ctx, data: Any, table: TableConfig, clamp_name: str
         if entrance not in FIXTURE_ENTRANCES:
             raise ctx.err(path + ("entrance",), f"unknown clip entrance {entrance!r}; "
                                                 f"{choices(FIXTURE_ENTRANCES)}")
+        flap_k = None
+        if item.get("flap_stiffness_nm_rad") is not None:
+            if entrance != "flaps":
+                raise ctx.err(path + ("flap_stiffness_nm_rad",),
+                              f"only valid with entrance: flaps (this clip has {entrance!r})")
+            flap_k = _number(ctx, path + ("flap_stiffness_nm_rad",),
+                             item["flap_stiffness_nm_rad"])
         out.append(FixtureConfig(name=name, position_m=pos, yaw_rad=yaw, slot_width_m=slot,
-                                 height_m=height, entrance=entrance))
+                                 height_m=height, entrance=entrance,
+                                 flap_stiffness_nm_rad=flap_k))
     return tuple(out)
 
 

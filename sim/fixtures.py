@@ -64,6 +64,7 @@ class ClipGeometry:
     entrance_style: str = "lips"
     height_m: float = 0.0
     diameter_m: float = 0.0
+    flap_stiffness_nm_rad: float = FLAP_STIFFNESS_NM_RAD
 
     def to_frame(self, points_w: np.ndarray) -> np.ndarray:
         """(N, 3) world points (m) expressed in the clip frame F."""
@@ -85,7 +86,10 @@ def clip_geometry(fixture: FixtureConfig, scene: SceneConfig) -> ClipGeometry:
                             yaw_rad=fixture.yaw_rad, top_z_m=base, slot_width_m=slot,
                             entrance_m=FLAP_ENTRANCE_RATIO * dia, lip_bottom_m=hinge,
                             wall_top_m=hinge + 0.5 * FLAP_THICKNESS_M, entrance_style="flaps",
-                            height_m=fixture.height_m, diameter_m=dia)
+                            height_m=fixture.height_m, diameter_m=dia,
+                            flap_stiffness_nm_rad=(FLAP_STIFFNESS_NM_RAD
+                                                   if fixture.flap_stiffness_nm_rad is None
+                                                   else fixture.flap_stiffness_nm_rad))
     slot = fixture.slot_width_m if fixture.slot_width_m is not None else DEFAULT_SLOT_RATIO * dia
     entrance = min(LIP_RATIO * dia, 0.85 * slot)
     return ClipGeometry(name=fixture.name, position_m=fixture.position_m, yaw_rad=fixture.yaw_rad,
@@ -163,7 +167,7 @@ def _flap_parts(geom: ClipGeometry, cls: str) -> list[str]:
                    f'pos="{_fmt([0, sign * y_h, z_h])}">')
         out.append(f'    <joint name="fixture_{geom.name}_flap_{side}" type="hinge" '
                    f'axis="{_fmt([sign, 0, 0])}" limited="true" range="0 90" '   # degrees (MJCF default)
-                   f'stiffness="{FLAP_STIFFNESS_NM_RAD:g}" '
+                   f'stiffness="{geom.flap_stiffness_nm_rad:g}" '
                    f'springref="{-math.degrees(FLAP_PRELOAD_RAD):.6g}" '
                    f'damping="2e-06" armature="2e-08" solreflimit="0.004 1"/>')
         out.append(f'    <geom name="fixture_{geom.name}_flap_{side}" {cls} type="box" '

@@ -158,3 +158,15 @@ def test_hold_far_end_pins_both_ends_at_height():
     assert p1[:, 2].min() > 0.03  # a 0.3 m power cable sags less than 2 cm between them
     with pytest.raises(ConfigError, match="hold_far_end"):
         parse_scene({"clamp": {"hold_far_end": "yes"}})
+
+
+def test_flap_stiffness_is_validated_and_only_for_flap_clips():
+    base = {"name": "c", "position_m": [0.4, 0.0], "entrance": "flaps"}
+    scene = parse_scene({"fixtures": [{**base, "flap_stiffness_nm_rad": 3e-6}]})
+    assert scene.fixtures[0].flap_stiffness_nm_rad == 3e-6
+    assert parse_scene({"fixtures": [base]}).fixtures[0].flap_stiffness_nm_rad is None
+    with pytest.raises(ConfigError, match=r"flap_stiffness_nm_rad.*out of range"):
+        parse_scene({"fixtures": [{**base, "flap_stiffness_nm_rad": 1.0}]})
+    with pytest.raises(ConfigError, match=r"flap_stiffness_nm_rad.*only valid with entrance: flaps"):
+        parse_scene({"fixtures": [{"name": "c", "position_m": [0.4, 0.0],
+                                   "flap_stiffness_nm_rad": 3e-6}]})

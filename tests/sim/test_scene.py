@@ -287,3 +287,20 @@ def test_followed_after_seated_metric_counts_arc_length_gained_after_the_first_s
         observe(arc, False)
     assert gt.metrics()["followed_after_seated_m"] == pytest.approx(0.50 - 0.30)
     assert gt.metrics()["ever_seated_fixtures"] == ["off"]
+
+
+def test_flap_stiffness_option_sets_the_hinges_and_a_weak_clip_still_takes_a_pressed_cable():
+    """fixtures[].flap_stiffness_nm_rad (N m/rad) is the flap hinges' stiffness (default
+    FLAP_STIFFNESS_NM_RAD); a 2e-6 clip (the demo's) still seats a pressed cable."""
+    def flap_stiffness(world):
+        m = world.model
+        return [float(m.jnt_stiffness[j]) for j in range(m.njnt)
+                if "flap" in (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or "")]
+
+    assert flap_stiffness(_press_scene(entrance="flaps")) == pytest.approx(
+        [fixtures_mod.FLAP_STIFFNESS_NM_RAD] * 2)
+    world = _press_scene(entrance="flaps", flap_stiffness_nm_rad=2e-6)
+    assert flap_stiffness(world) == pytest.approx([2e-6, 2e-6])
+    res = _press_and_pull(world)
+    assert res["finite"] and not res["before"]
+    assert res["pressed"] and res["released"] and res["pull_along"], res
