@@ -15,7 +15,9 @@ scene:
   cable: {preset: usb, length_m: 1.0}
   clamp: {position_m: [0.40, -0.45], yaw_rad: 1.5708, height_m: 0.05}
   fixtures:
-    - {name: clip_b, position_m: [0.43, -0.16], yaw_rad: 1.36}
+    # flap clip on a 35 mm post with weak flaps: the pinched cable presses ~0 N (docs/skills.md)
+    - {name: clip_b, position_m: [0.43, -0.16], yaw_rad: 1.36, entrance: flaps, height_m: 0.035,
+       flap_stiffness_nm_rad: 2.0e-6}
 success:
   - seated_fixtures contains clip_b
   - cable_between_pads == true
@@ -33,7 +35,7 @@ tree:
       params: {direction: [0, 1, 0], speed_m_s: $constants.speed, target_m: $points.follow_to}
     - skill: VToParallel
     - skill: PlaceOnFixture
-      params: {fixture_m: $points.clip_b, slot_direction: [0.209, 0.978, 0], offset_m: 0.03, press_height_m: 0.024}
+      params: {fixture_m: $points.clip_b, slot_direction: [0.209, 0.978, 0], offset_m: 0.03, press_height_m: 0.022, carry_height_m: 0.08, press_s: 1.0}
     - skill: ParallelToV
       name: back_to_v
     - skill: FollowWhileHolding
