@@ -8,7 +8,7 @@ data:
   points:
     grasp_guess: [0.40, -0.41, 0.048]
     follow_to: [0.40, -0.10, 0.036]
-    clip_b: [0.43, -0.16, 0.0]
+    clip_b: [0.46, -0.16, 0.0]
   constants:
     speed: 0.05
 scene:
@@ -16,7 +16,7 @@ scene:
   clamp: {position_m: [0.40, -0.45], yaw_rad: 1.5708, height_m: 0.05}
   fixtures:
     # flap clip on a 35 mm post with weak flaps: the pinched cable presses ~0 N (docs/skills.md)
-    - {name: clip_b, position_m: [0.43, -0.16], yaw_rad: 1.36, entrance: flaps, height_m: 0.035,
+    - {name: clip_b, position_m: [0.46, -0.16], yaw_rad: 1.36, entrance: flaps, height_m: 0.035,
        flap_stiffness_nm_rad: 2.0e-6}
 success:
   - seated_fixtures contains clip_b
