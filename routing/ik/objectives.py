@@ -182,6 +182,17 @@ class _PoseObjective(Objective):
         self._pos = bool(np.count_nonzero(self._weight[:3]))
         self._rot = bool(np.count_nonzero(self._weight[3:]))
 
+    @property
+    def target(self) -> np.ndarray:
+        """Target pose, 4x4 (m): in W, or in the reference frame for pose-in-frame objectives."""
+        return self._target
+
+    @target.setter
+    def target(self, value: object) -> None:
+        self._target = check_pose(value, f"{self.name}.target")
+        self._tp = self._target[:3, 3]
+        self._tR = self._target[:3, :3]
+
 
 class FramePoseInWorld(_PoseObjective):
     """Pose of a frame (position taken at ``point_in_frame``) in W; 6-D error."""
@@ -201,17 +212,6 @@ class FramePoseInWorld(_PoseObjective):
         self.weight = weight
         self.point = None if point_in_frame is None else check_vector(
             point_in_frame, 3, f"{self.name}.point")
-
-    @property
-    def target(self) -> np.ndarray:
-        """Target world pose, 4x4 (m)."""
-        return self._target
-
-    @target.setter
-    def target(self, value: object) -> None:
-        self._target = check_pose(value, f"{self.name}.target")
-        self._tp = self._target[:3, 3]
-        self._tR = self._target[:3, :3]
 
     def evaluate(self, state, jacobian):
         f = self.frame
@@ -269,17 +269,6 @@ class FramePoseInFrame(_PoseObjective):
         self.weight = weight
         self.point = None if point_in_frame is None else check_vector(
             point_in_frame, 3, f"{self.name}.point")
-
-    @property
-    def target(self) -> np.ndarray:
-        """Target pose in the reference frame, 4x4 (m)."""
-        return self._target
-
-    @target.setter
-    def target(self, value: object) -> None:
-        self._target = check_pose(value, f"{self.name}.target")
-        self._tp = self._target[:3, 3]
-        self._tR = self._target[:3, :3]
 
     def evaluate(self, state, jacobian):
         f, h = self.frame, self.reference
