@@ -19,6 +19,7 @@ Conventions (see docs/architecture.md):
 from __future__ import annotations
 
 import importlib
+import logging
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +28,8 @@ from typing import Any, Literal, Protocol, runtime_checkable
 import numpy as np
 
 from routing.errors import BackendError, choices
+
+log = logging.getLogger(__name__)
 
 ARM_JOINT_NAMES: tuple[str, ...] = tuple(f"joint_{i}" for i in range(1, 7))
 INDEX_JOINT_NAMES: tuple[str, ...] = ("1", "0", "2", "3")
@@ -110,6 +113,20 @@ class JointLimits:
         q = np.asarray(q_rad, dtype=float)
         out = np.clip(q, lo, hi)
         hit = tuple(n for n, a, b in zip(names, q, out, strict=True) if a != b)
+        return out, hit
+
+    def clip_reported(self, q_rad: np.ndarray, names: tuple[str, ...], warned: set[str]
+                      ) -> tuple[np.ndarray, tuple[str, ...]]:
+        """:meth:`clip`, logging a warning the first time each joint (kept in ``warned``) is
+        clipped; every backend reports clipped commands this way."""
+        out, hit = self.clip(q_rad, names)
+        for n in hit:
+            if n not in warned:
+                warned.add(n)
+                i = self.names.index(n)
+                log.warning("joint %s: command %.4f rad is outside [%.4f, %.4f] rad; clipped "
+                            "(warned once per joint)", n, float(np.asarray(q_rad)[names.index(n)]),
+                            self.lower_rad[i], self.upper_rad[i])
         return out, hit
 
 

@@ -368,12 +368,7 @@ class HardwareBackend(Backend):
         if q.shape != (len(names),) or not np.all(np.isfinite(q)):
             raise ConfigError(f"joint command must be {len(names)} finite values in rad "
                               f"({', '.join(names)}), got {q!r}")
-        out, hit = self._limits.clip(q, names)
-        for n in hit:
-            if n not in self._warned:
-                log.warning("joint %s command outside its limits: clipped", n)
-                self._warned.add(n)
-        return out, hit
+        return self._limits.clip_reported(q, names, self._warned)
 
     def command_arm(self, q_rad: np.ndarray) -> CommandReport:
         q, hit = self._clip(q_rad, ARM_JOINT_NAMES)

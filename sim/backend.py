@@ -257,16 +257,9 @@ class SimBackend(Backend):
 
     # ----------------------------------------------------------------- internals
     def _clip(self, q: np.ndarray, names: tuple[str, ...]) -> tuple[np.ndarray, tuple[str, ...]]:
-        out, clipped = self._limits.clip(q, names)
+        out, clipped = self._limits.clip_reported(q, names, self._warned)
         if clipped:
             self.stats["clipped_commands"] += 1
-            for n in clipped:
-                if n not in self._warned:
-                    self._warned.add(n)
-                    i = self._limits.names.index(n)
-                    log.warning("joint %s: command %.4f rad is outside [%.4f, %.4f] rad; clipped "
-                                "(warned once per joint)", n, q[names.index(n)],
-                                self._limits.lower_rad[i], self._limits.upper_rad[i])
         return out, clipped
 
     def _apply_hand(self, q: np.ndarray) -> None:

@@ -184,13 +184,18 @@ def show_main(args: argparse.Namespace) -> int:
             py_trees.blackboard.Blackboard.clear()
     else:
         text = ascii_tree(tf)
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text, encoding="utf-8")
-        print(f"wrote {args.out}")
+    _emit(text, args.out)
+    return 0
+
+
+def _emit(text: str, out: Path | None) -> None:
+    """Write ``text`` to the file ``out`` (creating its folder), or to stdout."""
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text, encoding="utf-8")
+        print(f"wrote {out}")
     else:
         sys.stdout.write(text)
-    return 0
 
 
 # --------------------------------------------------------------------------------------
@@ -236,12 +241,7 @@ def export_main(args: argparse.Namespace) -> int:
     from routing.tree.xml_export import to_xml
 
     text = to_xml(load_tree(args.file))
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text, encoding="utf-8")
-        print(f"wrote {args.out}")
-    else:
-        sys.stdout.write(text)
+    _emit(text, args.out)
     return 0
 
 
