@@ -363,3 +363,21 @@ def git_state(paths: tuple[str, ...] = ("skills", "trees", "sim", "routing", "ex
     dirty = [line[3:] for line in git("status", "--porcelain", "--", *paths).splitlines()
              if len(line) > 3]
     return {"commit": git("rev-parse", "--short", "HEAD").strip() or None, "dirty": dirty}
+
+
+def parse_seeds(text: str | None, trials: int) -> list[int]:
+    """Seeds from ``--seeds`` (comma-separated ints >= 0) or 0..trials-1."""
+    from routing.errors import ConfigError
+
+    if text is None:
+        if isinstance(trials, bool) or not isinstance(trials, int) or not (1 <= trials <= 100):
+            raise ConfigError(f"--trials: {trials!r}; valid: an integer 1 .. 100")
+        return list(range(trials))
+    try:
+        seeds = [int(s) for s in text.split(",") if s.strip()]
+    except ValueError as exc:
+        raise ConfigError(f"--seeds: {text!r} is not a comma-separated list of integers; "
+                          f"valid: e.g. 0,1,2") from exc
+    if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+        raise ConfigError(f"--seeds: {text!r}; valid: one or more distinct integers >= 0")
+    return seeds

@@ -391,22 +391,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def parse_seeds(text: str | None, trials: int) -> list[int]:
-    """Seeds from ``--seeds`` (comma-separated ints >= 0) or 0..trials-1."""
-    if text is None:
-        if isinstance(trials, bool) or not isinstance(trials, int) or not (1 <= trials <= 100):
-            raise ConfigError(f"--trials: {trials!r}; valid: an integer 1 .. 100")
-        return list(range(trials))
-    try:
-        seeds = [int(s) for s in text.split(",") if s.strip()]
-    except ValueError as exc:
-        raise ConfigError(f"--seeds: {text!r} is not a comma-separated list of integers; "
-                          f"valid: e.g. 0,1,2") from exc
-    if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
-        raise ConfigError(f"--seeds: {text!r}; valid: one or more distinct integers >= 0")
-    return seeds
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run the experiments; 0 when they ran (whatever the successes), 2 on bad input."""
     args = build_parser().parse_args(argv)
@@ -415,7 +399,7 @@ def main(argv: list[str] | None = None) -> int:
         bad = [n for n in names if n not in EXPERIMENTS]
         if bad:
             raise ConfigError(f"--only: {', '.join(bad)} not an experiment; {choices(EXPERIMENTS)}")
-        seeds = parse_seeds(args.seeds, args.trials)
+        seeds = common.parse_seeds(args.seeds, args.trials)
         if args.out.exists() and not args.out.is_dir():
             raise ConfigError(f"--out: {args.out} exists and is not a folder; valid: a folder path")
         args.out.mkdir(parents=True, exist_ok=True)

@@ -223,19 +223,6 @@ def _parse_names(text: str, valid: tuple[str, ...], what: str) -> tuple[str, ...
     return names
 
 
-def _parse_seeds(text: str | None, trials: int) -> list[int]:
-    if text is None:
-        return list(range(trials))
-    try:
-        seeds = [int(s) for s in text.split(",") if s.strip()]
-    except ValueError as exc:
-        raise ConfigError(f"--seeds: {text!r} is not a comma-separated list of integers; "
-                          f"valid: e.g. 0,1,2") from exc
-    if not seeds or any(s < 0 for s in seeds):
-        raise ConfigError(f"--seeds: {text!r}; valid: one or more integers >= 0")
-    return seeds
-
-
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
@@ -273,7 +260,7 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--length-m: {args.length_m:g}; valid: 0.05 .. 1.0 m")
     settings = _parse_names(args.settings, ALL_SETTINGS, "settings")
     shapes = _parse_names(args.shapes, SHAPES, "shapes")
-    seeds = _parse_seeds(args.seeds, args.trials)
+    seeds = common.parse_seeds(args.seeds, args.trials)
     if args.out is not None:
         if args.out.exists() and not args.out.is_dir():
             raise ConfigError(f"--out: {args.out} exists and is not a folder; valid: a folder path")
