@@ -12,6 +12,7 @@ MJCF through ``importlib.util.find_spec("sim")`` (which does not execute the pac
 from __future__ import annotations
 
 import importlib.util
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -137,6 +138,7 @@ class RobotKinematics:
         for frame in required_frames:
             self.frame_id(frame)  # raises if absent
         self._ref_columns: dict[tuple[str, str], np.ndarray | None] = {}
+        self._batches: dict[tuple, TermBatch] = {}  # TermBatch.for_terms cache
 
     # -- frames ---------------------------------------------------------------------------
     def frame_id(self, name: str, field: str = "frame") -> int:
@@ -414,3 +416,208 @@ class KinematicState:
                 v = RrT.dot(self.J[frame][3:] - self.J[ref][3:])
             self._c[k] = v
         return v
+
+
+# ---------------------------------------------------------------------------------------
+# batched kinematic terms (the solvers' fast path; objectives describe themselves with them)
+# ---------------------------------------------------------------------------------------
+class PointTerm:
+    """3-D term: position of ``point`` (m, ``frame`` axes; None = origin) fixed in
+    ``frame``, relative to the origin of ``ref`` and in ``ref``'s axes (ref None = W)."""
+
+    __slots__ = ("frame", "ref", "point", "key")
+
+    def __init__(self, frame: str, ref: str | None = None, point: np.ndarray | None = None
+                 ) -> None:
+        self.frame, self.ref = frame, ref
+        self.point = np.zeros(3) if point is None else np.array(point, dtype=float).reshape(3)
+        self.key = ("p", frame, ref, self.point.tobytes())
+
+
+class RotationErrorTerm:
+    """3-D term: rotation vector log(``target_R`` R^T) (rad), R the rotation of ``frame``
+    in ``ref`` (ref None = W): the rotation error of the pose objectives."""
+
+    __slots__ = ("frame", "ref", "target_R", "key")
+
+    def __init__(self, frame: str, ref: str | None, target_R: np.ndarray) -> None:
+        self.frame, self.ref = frame, ref
+        self.target_R = np.array(target_R, dtype=float).reshape(3, 3)
+        self.key = ("r", frame, ref, self.target_R.tobytes())
+
+
+KinematicTerm = PointTerm | RotationErrorTerm
+
+
+#: (a @ _NEG_SKEW).reshape(3, 3) = -[a]x (minus the cross-product matrix of a).
+_NEG_SKEW = np.zeros((3, 9))
+for _i, _j, _k, _s in ((0, 1, 2, 1), (0, 2, 1, -1), (1, 0, 2, -1), (1, 2, 0, 1),
+                       (2, 0, 1, 1), (2, 1, 0, -1)):
+    _NEG_SKEW[_k, 3 * _i + _j] = _s
+#: E.reshape(9) @ _VEE_TRACE = [vee(E - E^T) / 2, trace(E) / 2] = [sin(a) u, cos(a) + 1/2].
+_VEE_TRACE = np.zeros((9, 4))
+for _r, (_a, _b) in enumerate(((7, 5), (2, 6), (3, 1))):
+    _VEE_TRACE[_a, _r], _VEE_TRACE[_b, _r] = 0.5, -0.5
+_VEE_TRACE[[0, 4, 8], 3] = 0.5
+#: Rotation errors whose angle's cosine is below this use pinocchio's log3/Jlog3 (angle
+#: within 2.6 deg of pi, where the axis from the skew part loses precision).
+_COS_NEAR_PI = -0.999
+#: Below this angle (rad) the Jlog3 coefficient is taken from its series.
+_SMALL_ANGLE = 1e-2
+
+
+def _log3_batch(rows: list[list[float]]) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """From rows [sin(a) u, cos(a) + 1/2] (u the axis): rotation vectors a u (Q, 3), the Jlog3
+    coefficients 1/a^2 - (1 + cos a) / (2 a sin a) (Q, 1, 1) and the indices of the rows
+    too close to a = pi for the axis to be accurate (left to pinocchio)."""
+    out, coefs, near = [], [], []
+    for k, (vx, vy, vz, c) in enumerate(rows):
+        c -= 0.5
+        s = math.sqrt(vx * vx + vy * vy + vz * vz)
+        a = math.atan2(s, c)
+        f = a / s if s > 0.0 else 1.0
+        out.append((vx * f, vy * f, vz * f))
+        if a < _SMALL_ANGLE:
+            a2 = a * a
+            coefs.append(1.0 / 12.0 + a2 * (1.0 / 720.0 + a2 / 30240.0))
+        elif c < _COS_NEAR_PI:
+            coefs.append(0.0)
+            near.append(k)
+        else:
+            coefs.append(1.0 / (a * a) - (1.0 + c) / (2.0 * a * s))
+    return np.array(out), np.array(coefs).reshape(-1, 1, 1), near
+
+
+class TermBatch:
+    """Values and exact Jacobians of P point terms and Q rotation-error terms at once.
+
+    Built by :meth:`for_terms` (cached per model and structure, so solving many problems
+    of the same shape reuses it). One ``computeJointJacobians`` and a fixed number of
+    batched numpy operations per evaluation, whatever P and Q.
+
+    With the world-frame (spatial) joint Jacobian J of pinocchio (``data.J``) and 0/1
+    masks m_f of the joints supporting each frame, the relative twist of ``frame`` with
+    respect to ``ref`` is J diag(m_f - m_ref) (joints moving both cancel exactly), and
+
+    - point x = p_f + R_f c in ``ref``: value R_r^T (x - p_r), Jacobian
+      R_r^T [I, -[x]x] J diag(m_f - m_r);
+    - rotation error log(E), E = R_t (R_r^T R_f)^T: Jacobian -Jlog3(E) R_r^T [0, I] J
+      diag(m_f - m_r), Jlog3(E) = I + [r]x / 2 + (1/a^2 - (1 + cos a) / (2 a sin a)) [r]x^2
+      (a = |r|); near a = pi pinocchio's ``log3``/``Jlog3``.
+    """
+
+    def __init__(self, kin: RobotKinematics, points: Sequence[tuple[str, str | None, np.ndarray]],
+                 rotations: Sequence[tuple[str, str | None]]) -> None:
+        model = kin.model
+        n = kin.nq
+        self.kin = kin
+        self.P, self.Q = P, Q = len(points), len(rotations)
+        self.K = K = P + Q
+        pairs = [(f, r) for f, r, _ in points] + list(rotations)
+        joints: list[int] = []
+        fj, rj, pl_f, pl_r, masks = [], [], [], [], []
+        for f, r in pairs:
+            row = []
+            for name, js, pl in ((f, fj, pl_f), (r, rj, pl_r)):
+                if name is None:
+                    js.append(0)
+                    pl.append(np.eye(4))
+                    row.append(np.zeros(n))
+                    continue
+                frame = model.frames[kin.frame_id(name, "term frame")]
+                j = int(frame.parentJoint)
+                if j not in joints and j != 0:
+                    joints.append(j)
+                js.append(0 if j == 0 else joints.index(j) + 1)
+                pl.append(frame.placement.homogeneous)
+                mask = np.zeros(n)
+                for s in model.supports[j]:
+                    if s > 0:
+                        mask[model.joints[s].idx_v] = 1.0
+                row.append(mask)
+            masks.append(row[0] - row[1])
+        self._joints = tuple(joints)
+        self._Tj = np.zeros((len(joints) + 1, 4, 4))
+        self._Tj[0] = np.eye(4)  # the universe (W)
+        self._idx = np.array(fj + rj, dtype=np.intp)
+        self._pl = np.array(pl_f + pl_r).reshape(2 * K, 4, 4)
+        self._Tsel = np.empty((2 * K, 4, 4))
+        self._TT = np.empty((2 * K, 4, 4))
+        self._ch = np.ones((P, 4, 1))
+        for k, (_, _, c) in enumerate(points):
+            self._ch[k, :3, 0] = c
+        self._M = np.repeat(np.array(masks).reshape(K, n), 3, axis=0)
+        self._G = np.zeros((K, 3, 6))
+        self._val = np.empty((K, 3, 1))
+        self._eye3 = np.eye(3)
+        #: structure key (frames, references, points) set by :meth:`for_terms`.
+        self.key: tuple = ()
+
+    @classmethod
+    def for_terms(cls, kin: RobotKinematics, points: Sequence[PointTerm],
+                  rotations: Sequence[RotationErrorTerm]) -> TermBatch:
+        """The (cached) batch for these terms' frames, references and points; the rotation
+        terms' targets are passed to :meth:`evaluate`."""
+        key = (tuple((t.frame, t.ref, t.point.tobytes()) for t in points),
+               tuple((t.frame, t.ref) for t in rotations))
+        batch = kin._batches.get(key)
+        if batch is None:
+            if len(kin._batches) > 64:
+                kin._batches.clear()
+            batch = kin._batches[key] = cls(kin, [(t.frame, t.ref, t.point) for t in points],
+                                            [(t.frame, t.ref) for t in rotations])
+            batch.key = key
+        return batch
+
+    def evaluate(self, q_model: np.ndarray, jacobian: bool, target_R: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray | None]:
+        """FK (and joint Jacobians) at ``q_model`` (pinocchio order, rad); returns the term
+        values stacked (3K,: points, then rotations) and, if ``jacobian``, d values/dq
+        (3K, n). ``target_R``: (Q, 3, 3) the rotation terms' targets. The arrays are
+        reused by the next call."""
+        kin = self.kin
+        model, data = kin.model, kin.data
+        if jacobian:
+            pin.computeJointJacobians(model, data, q_model)
+        else:
+            pin.forwardKinematics(model, data, q_model)
+        oMi = data.oMi
+        Tj = self._Tj
+        for k, j in enumerate(self._joints, 1):
+            Tj[k] = oMi[j].homogeneous
+        np.take(Tj, self._idx, axis=0, out=self._Tsel)
+        TT = np.matmul(self._Tsel, self._pl, out=self._TT)  # frames (K), then references (K)
+        K, P, Q = self.K, self.P, self.Q
+        Tf, Tr = TT[:K], TT[K:]
+        RrT = Tr[:, :3, :3].transpose(0, 2, 1).copy()  # contiguous: faster products
+        val, G = self._val, self._G
+        if P:
+            x = np.matmul(Tf[:P], self._ch)[:, :3, 0]  # world points
+            np.matmul(RrT[:P], (x - Tr[:P, :3, 3])[:, :, None], out=val[:P])
+            if jacobian:
+                G[:P, :, :3] = RrT[:P]
+                np.matmul(RrT[:P], x.dot(_NEG_SKEW).reshape(P, 3, 3), out=G[:P, :, 3:])
+        if Q:
+            # E = R_t R^T with R = R_ref^T R_f
+            E = np.matmul(target_R, np.matmul(RrT[P:], Tf[P:, :3, :3]).transpose(0, 2, 1))
+            r, coef, near_pi = _log3_batch(E.reshape(Q, 9).dot(_VEE_TRACE).tolist())
+            val[P:, :, 0] = r
+            if jacobian:
+                rS = r.dot(_NEG_SKEW).reshape(Q, 3, 3)  # -[r]x
+                # -Jlog3 = -I - [r]x / 2 - coef [r]x^2
+                mJ = np.matmul(rS, rS)
+                mJ *= coef
+                mJ -= 0.5 * rS
+                mJ += self._eye3
+                np.negative(mJ, out=mJ)
+                np.matmul(mJ, RrT[P:], out=G[P:, :, 3:])
+            for k in near_pi:  # pinocchio's exact branch
+                val[P + k, :, 0] = pin.log3(E[k])
+                if jacobian:
+                    G[P + k, :, 3:] = -pin.Jlog3(E[k]).dot(RrT[P + k])
+        values = val.reshape(3 * K)
+        if not jacobian:
+            return values, None
+        GJ = G.reshape(3 * K, 6).dot(data.J)
+        GJ *= self._M
+        return values, GJ

@@ -18,13 +18,14 @@ error with respect to the model's joint vector (pinocchio order, see ``RobotKine
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from routing.backend import HAND_FRAME, INDEX_TIP_FRAME, THUMB_TIP_FRAME, TIP_FRAMES
 from routing.errors import IKError, choices
-from routing.ik.model import KinematicState
+from routing.ik.model import KinematicState, KinematicTerm, PointTerm, RotationErrorTerm
 
 #: Short names accepted wherever a fingertip frame is expected.
 TIP_ALIASES: dict[str, str] = {"index": INDEX_TIP_FRAME, "thumb": THUMB_TIP_FRAME}
@@ -127,6 +128,17 @@ def _pose_error(p_target: np.ndarray, R_target: np.ndarray, p: np.ndarray, R: np
 # ---------------------------------------------------------------------------------------
 # objectives
 # ---------------------------------------------------------------------------------------
+class AffineTerms(NamedTuple):
+    """An objective's error as an affine function of kinematic terms (the solvers' batched
+    path): ``e = offset``, then ``e[row:row + 3] += coef * value(term)`` for every
+    ``(row, coef, term)`` in ``terms`` (terms: :class:`routing.ik.model.PointTerm`,
+    :class:`routing.ik.model.RotationErrorTerm`). Must give exactly :meth:`Objective.evaluate`'s
+    error (and so its Jacobian) on every row, whatever the weight."""
+
+    offset: np.ndarray
+    terms: tuple[tuple[int, float, KinematicTerm], ...]
+
+
 class Objective(ABC):
     """One weighted term 0.5 * e^T diag(weight) e of the IK cost.
 
@@ -163,6 +175,12 @@ class Objective(ABC):
         model's order, rad). Do not modify arrays obtained from it.
         """
 
+    def affine_terms(self) -> AffineTerms | None:
+        """Optional: the error as :class:`AffineTerms` of kinematic terms, which lets the
+        solvers evaluate it batched with the other objectives; None (default): the solvers
+        call :meth:`evaluate`. Do not modify the returned arrays."""
+        return None
+
     def cost(self, error: np.ndarray) -> float:
         """0.5 * e^T diag(weight) e."""
         return 0.5 * float(error @ (self._weight * error))
@@ -192,6 +210,28 @@ class _PoseObjective(Objective):
         self._target = check_pose(value, f"{self.name}.target")
         self._tp = self._target[:3, 3]
         self._tR = self._target[:3, :3]
+        self._affine = None
+
+    @property
+    def point(self) -> np.ndarray | None:
+        """Point of the frame whose position is controlled (m, frame axes); None = origin."""
+        return self._point
+
+    @point.setter
+    def point(self, value: object) -> None:
+        self._point = None if value is None else check_vector(value, 3, f"{self.name}.point")
+        self._affine = None
+
+    _ref: str | None = None  # reference frame of the pose (None = W)
+
+    def affine_terms(self) -> AffineTerms:
+        if self._affine is None:
+            offset = np.zeros(6)
+            offset[:3] = self._tp
+            self._affine = AffineTerms(offset, (
+                (0, -1.0, PointTerm(self.frame, self._ref, self._point)),
+                (3, 1.0, RotationErrorTerm(self.frame, self._ref, self._tR))))
+        return self._affine
 
 
 class FramePoseInWorld(_PoseObjective):
@@ -210,8 +250,7 @@ class FramePoseInWorld(_PoseObjective):
         self.name = name or f"pose_{self.frame}_in_world"
         self.target = target
         self.weight = weight
-        self.point = None if point_in_frame is None else check_vector(
-            point_in_frame, 3, f"{self.name}.point")
+        self.point = point_in_frame
 
     def evaluate(self, state, jacobian):
         f = self.frame
@@ -264,11 +303,11 @@ class FramePoseInFrame(_PoseObjective):
         if self.frame == self.reference:
             raise IKError(f"reference: must differ from frame {frame!r}")
         self.frames = (self.frame, self.reference)
+        self._ref = self.reference
         self.name = name or f"pose_{self.frame}_in_{self.reference}"
         self.target = target
         self.weight = weight
-        self.point = None if point_in_frame is None else check_vector(
-            point_in_frame, 3, f"{self.name}.point")
+        self.point = point_in_frame
 
     def evaluate(self, state, jacobian):
         f, h = self.frame, self.reference
@@ -326,12 +365,22 @@ class RelativeTipPositionInHand(Objective):
         self.hand = _check_frame_name(hand, "hand")
         self.frames = (a, b, self.hand)
         self.name = name or "relative_tip_position_in_hand"
-        if not isinstance(points, (tuple, list)) or len(points) != 2:
-            raise IKError(f"{self.name}.points: expected (point_a or None, point_b or None)")
-        self.points = tuple(None if pt is None else check_vector(pt, 3, f"{self.name}.points[{i}]")
-                            for i, pt in enumerate(points))
+        self.points = points
         self.target = target
         self.weight = weight
+
+    @property
+    def points(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Point of each tip (m, that tip's axes; None = origin)."""
+        return self._points
+
+    @points.setter
+    def points(self, value: object) -> None:
+        if not isinstance(value, (tuple, list)) or len(value) != 2:
+            raise IKError(f"{self.name}.points: expected (point_a or None, point_b or None)")
+        self._points = tuple(None if pt is None else check_vector(pt, 3, f"{self.name}.points[{i}]")
+                             for i, pt in enumerate(value))
+        self._affine = None
 
     @property
     def target(self) -> np.ndarray:
@@ -341,6 +390,14 @@ class RelativeTipPositionInHand(Objective):
     @target.setter
     def target(self, value: object) -> None:
         self._target = check_vector(value, 3, f"{self.name}.target")
+        self._affine = None
+
+    def affine_terms(self) -> AffineTerms:
+        if self._affine is None:
+            (a, b), h, (pa, pb) = self.tips, self.hand, self.points
+            self._affine = AffineTerms(self._target.copy(), (
+                (0, -1.0, PointTerm(a, h, pa)), (0, 1.0, PointTerm(b, h, pb))))
+        return self._affine
 
     def evaluate(self, state, jacobian):
         (a, b), h, (pa, pb) = self.tips, self.hand, self.points

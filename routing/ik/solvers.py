@@ -29,7 +29,7 @@ from scipy.linalg import lapack
 from scipy.optimize import Bounds, minimize
 
 from routing.errors import IKError, choices
-from routing.ik.model import RobotKinematics
+from routing.ik.model import PointTerm, RobotKinematics, RotationErrorTerm, TermBatch
 from routing.ik.objectives import Objective
 
 METHODS: tuple[str, ...] = ("fast", "slsqp", "dls")
@@ -71,6 +71,10 @@ class Problem:
 
     Works in the model's joint order: C(q) = 0.5 * r.r and dC/dq = A^T r with A = dr/dq.
     Rows of zero weight stay in (as zeros); they change neither C nor A^T A.
+
+    Objectives that describe their error by :meth:`Objective.affine_terms` are evaluated
+    together, batched (:class:`routing.ik.model.TermBatch`: one FK, shared terms computed
+    once); the others through :meth:`Objective.evaluate` on a :class:`KinematicState`.
     """
 
     def __init__(self, kin: RobotKinematics, objectives: Sequence[Objective]) -> None:
@@ -110,43 +114,108 @@ class Problem:
         self.sqrt_w = np.sqrt(np.concatenate(weights))
         self._sqrt_w_col = self.sqrt_w[:, None]
         self._last_q: np.ndarray | None = None
-        self._last_errors: list[np.ndarray] = []
+        self._last_e = np.zeros(m)
+        self._compile(kin)
+
+    def _compile(self, kin: RobotKinematics) -> None:
+        """Split the objectives into the batched part (e = offset + C t(q), t the stacked
+        kinematic terms, shared terms once) and the rest (evaluated one by one)."""
+        offset = np.zeros(self.m)
+        index: dict[tuple, tuple[int, int]] = {}
+        points: list[PointTerm] = []
+        rotations: list[RotationErrorTerm] = []
+        entries: list[tuple[int, tuple[int, int], float]] = []  # (row, term, coef)
+        others = []
+        for k, (obj, rows) in enumerate(self._rows):
+            form = obj.affine_terms()
+            if form is None:
+                others.append((obj, rows))
+                continue
+            where = f"objectives[{k}] ({obj.name}).affine_terms()"
+            off = form.offset
+            if not isinstance(off, np.ndarray) or off.shape != (obj.dim,):
+                raise IKError(f"{where}.offset: expected an array of shape ({obj.dim},)")
+            offset[rows] = off
+            for row, coef, term in form.terms:
+                if not (isinstance(row, int) and 0 <= row <= obj.dim - 3):
+                    raise IKError(f"{where}: term row {row!r} outside 0..{obj.dim - 3}")
+                j = index.get(term.key)
+                if j is None:
+                    if isinstance(term, PointTerm):
+                        j = index[term.key] = (0, len(points))
+                        points.append(term)
+                    elif isinstance(term, RotationErrorTerm):
+                        j = index[term.key] = (1, len(rotations))
+                        rotations.append(term)
+                    else:
+                        raise IKError(f"{where}: expected PointTerm or RotationErrorTerm terms, "
+                                      f"got {type(term).__name__}")
+                entries.append((rows.start + row, j, float(coef)))
+        self._batch = None
+        if entries:
+            self._batch = TermBatch.for_terms(kin, points, rotations)
+            key = (self._batch.key, self.m, tuple(entries))
+            C = _C_CACHE.get(key)
+            if C is None:
+                if len(_C_CACHE) > 256:
+                    _C_CACHE.clear()
+                C = np.zeros((self.m, 3 * (len(points) + len(rotations))))
+                eye = np.arange(3)
+                for row, (kind, i), coef in entries:
+                    C[row + eye, 3 * (i + kind * len(points)) + eye] += coef
+                _C_CACHE[key] = C
+            self._C = C
+            self._Cw = self._sqrt_w_col * C
+            self._target_R = (np.array([t.target_R for t in rotations]) if rotations
+                              else np.zeros((0, 3, 3)))
+        self._offset = offset
+        self._others = tuple(others)
+        self._other_frames = tuple(sorted({f for obj, _ in others for f in obj.frames}))
+
+    def _evaluate(self, q: np.ndarray, jacobian: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """(e, dr/dq or None) at q; keeps a copy of q and e for :meth:`errors`."""
+        A = None
+        if self._batch is not None:
+            t, T = self._batch.evaluate(q, jacobian, self._target_R)
+            e = self._C.dot(t)
+            e += self._offset
+            if jacobian:
+                A = self._Cw.dot(T)
+        else:
+            e = self._offset.copy()
+            if jacobian:
+                A = np.zeros((self.m, self.n))
+        if self._others:
+            state = self.kin.state(q, jacobian, self._other_frames)
+            sw = self._sqrt_w_col
+            for obj, rows in self._others:
+                ek, Jk = obj.evaluate(state, jacobian)
+                e[rows] = ek
+                if jacobian:
+                    np.multiply(sw[rows], Jk, out=A[rows])
+        self._last_q = q.copy()
+        self._last_e = e
+        return e, A
 
     def residual(self, q: np.ndarray) -> np.ndarray:
         """r(q), shape (m,), a fresh array."""
-        state = self.kin.state(q, False, self._frames)
-        r = np.empty(self.m)
-        errs = []
-        for obj, rows in self._rows:
-            e = obj.evaluate(state, False)[0]
-            r[rows] = e
-            errs.append(e)
-        self._last_q, self._last_errors = q, errs
-        r *= self.sqrt_w
-        return r
+        return self._evaluate(q, False)[0] * self.sqrt_w
 
     def residual_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(r(q), dr/dq), shapes (m,) and (m, n), fresh arrays."""
-        state = self.kin.state(q, True, self._frames)
-        r = np.empty(self.m)
-        A = np.empty((self.m, self.n))
-        errs = []
-        for obj, rows in self._rows:
-            e, J = obj.evaluate(state, True)
-            r[rows] = e
-            A[rows] = J
-            errs.append(e)
-        self._last_q, self._last_errors = q, errs
-        r *= self.sqrt_w
-        A *= self._sqrt_w_col
-        return r, A
+        e, A = self._evaluate(q, True)
+        return e * self.sqrt_w, A
 
     def errors(self, q: np.ndarray) -> tuple[np.ndarray, ...]:
         """Unweighted error of every objective at q (copies)."""
-        if self._last_q is not q and not (
-                self._last_q is not None and np.array_equal(self._last_q, q)):
-            self.residual(q)
-        return tuple(np.array(e) for e in self._last_errors)
+        if self._last_q is None or not np.array_equal(self._last_q, q):
+            self._evaluate(q, False)
+        e = self._last_e
+        return tuple(e[rows].copy() for _, rows in self._rows)
+
+
+#: Problem structure -> its C matrix (problems of the same shape share it).
+_C_CACHE: dict[tuple, np.ndarray] = {}
 
 
 # ---------------------------------------------------------------------------------------

@@ -205,3 +205,48 @@ def test_bad_point_and_same_tips():
         TipPoseInWorld("index", np.eye(4), np.ones(6), point_in_tip=[0, 0])
     with pytest.raises(IKError, match="the two tips must differ"):
         RelativeTipPositionInHand(np.zeros(3), np.ones(3), tips=("index", INDEX_TIP_FRAME))
+
+
+def test_batched_problem_matches_evaluate_and_finite_differences(kin):
+    """The solvers' batched path (Objective.affine_terms + TermBatch) gives the same
+    residual and Jacobian as evaluate(), also at rotation errors of exactly 0, tiny, and
+    within 1e-4 rad of pi; and its Jacobian matches central finite differences."""
+    rng = np.random.default_rng(7)
+    q = rng.uniform(np.maximum(kin.lower_rad, -2.5), np.minimum(kin.upper_rad, 2.5))
+    qm = kin.to_model_q(q)
+    poses = kin.fk(q)
+    T_i, T_h = poses[INDEX_TIP_FRAME], poses[HAND_FRAME]
+    T_i_in_h = np.linalg.inv(T_h) @ T_i
+
+    def turned(T, angle):
+        out = T.copy()
+        c, s = np.cos(angle), np.sin(angle)
+        out[:3, :3] = np.array([[1, 0, 0], [0, c, -s], [0, s, c]]) @ T[:3, :3]
+        return out
+
+    objs = [*_objectives(rng),
+            TipPoseInWorld("index", T_i, np.ones(6)),  # rotation error exactly 0
+            TipPoseInWorld("index", turned(T_i, 1e-7), np.ones(6), point_in_tip=POINT),
+            TipPoseInHand("index", turned(T_i_in_h, 3e-3), np.ones(6)),
+            HandPoseInWorld(turned(T_h, np.pi - 1e-4), np.ones(6)),
+            TipPoseInHand("thumb", turned(T_i_in_h, -(np.pi - 0.02)), np.ones(6)),
+            JointPosture(np.zeros(6), np.ones(6))]  # no affine terms: evaluated apart
+    problem = Problem(kin, objs)
+    assert problem._batch is not None and len(problem._others) == 1
+    r, A = problem.residual_jacobian(qm)
+    state = kin.state(qm, True)
+    for obj, rows in problem._rows:
+        e, J = obj.evaluate(state, True)
+        w = np.sqrt(obj.weight)
+        np.testing.assert_allclose(r[rows], w * e, atol=1e-12, err_msg=obj.name)
+        np.testing.assert_allclose(A[rows], w[:, None] * J, atol=1e-10, err_msg=obj.name)
+    h = 1e-6
+    fd = np.empty_like(A)
+    for i in range(kin.nq):
+        dq = np.zeros(kin.nq)
+        dq[i] = h
+        fd[:, i] = (problem.residual(qm + dq) - problem.residual(qm - dq)) / (2 * h)
+    assert np.abs(A - fd).max() < 1e-6 * max(1.0, np.abs(fd).max())
+    errors = problem.errors(qm)
+    for (obj, _), e in zip(problem._rows, errors, strict=True):
+        np.testing.assert_allclose(e, obj.evaluate(state, False)[0], atol=1e-12)
