@@ -27,7 +27,14 @@ CABLE_SOLREF: tuple[float, float] = (0.004, 1.0)
 #: :func:`contact_solimp` for other masses.
 CABLE_SOLIMP: tuple[float, float, float] = (0.95, 0.99, 0.001)
 CONTACT_REF_VERTEX_MASS_KG = 0.020 * 1.0 / 51  # usb, 1 m, 51 vertices
-CABLE_CONDIM = 3
+#: condim 4: torsional friction too. The real pad-cable contact is a line along the gel
+#: (14.3 mm) that resists spinning about its normal with a torque of about mu N L / 4
+#: (3.6 mm x N for the gel's mu 1); the rod's contacts are points, so that torque is the
+#: torsional coefficient CABLE_TORSION_M (m, x normal force). Without it a pinched cable
+#: pivots freely in the grasp and cannot be pressed into a clip. 5 mm: 3.6 mm holds
+#: seated cables in flap clips less reliably (tests/sim/test_scene.py).
+CABLE_CONDIM = 4
+CABLE_TORSION_M = 0.005
 CABLE_PRIORITY = 1
 #: Stretch constraint of the rod's edges (timeconst s, damping ratio).
 EDGE_SOLREF: tuple[float, float] = (0.004, 1.0)
@@ -37,6 +44,12 @@ INITIAL_CLEARANCE_M = 2e-4
 DRAPE_LENGTH_M = 0.15
 #: Length (m) at the clamped end that stays straight in the random shape.
 STRAIGHT_LEAD_M = 0.06
+
+
+def contact_friction(mu: float) -> tuple[float, float, float]:
+    """MuJoCo friction (sliding, torsional m, rolling m) of the cable's contacts for the
+    sliding coefficient ``mu``."""
+    return (mu, CABLE_TORSION_M, 1e-4)
 
 
 def _fmt(values) -> str:
@@ -200,7 +213,7 @@ def cable_xml(scene: SceneConfig, name: str = "cable", extra: str = "") -> str:
                 rgba="{rgba}" point="{_fmt(pts_b)}" element="{elements}">
         <elasticity young="{mat.young_pa:.6g}" poisson="{mat.poisson:.6g}" damping="{mat.damping_s:.6g}"/>
         <edge equality="true" solref="{_fmt(EDGE_SOLREF)}"/>
-        <contact condim="{CABLE_CONDIM}" friction="{mat.friction:.6g} 0.005 0.0001"
+        <contact condim="{CABLE_CONDIM}" friction="{_fmt(contact_friction(mat.friction))}"
                  solref="{_fmt(CABLE_SOLREF)}" solimp="{_fmt(contact_solimp(scene))}"
                  priority="{CABLE_PRIORITY}" selfcollide="none"/>
         <pin id="{pins}"/>

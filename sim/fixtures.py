@@ -46,6 +46,31 @@ FLAP_STIFFNESS_NM_RAD = 2e-5
 FLAP_PRELOAD_RAD = 1.0
 #: Friction of the flaps (as the clip; lower values lose the cable under the 1 N pulls).
 FLAP_FRICTION = 1.0
+#: Rotor inertia of a flap hinge (kg m^2) and its damping ratio: a spring flap snaps back
+#: (critically damped, ~30 ms at the default stiffness) once a pressed cable has passed.
+FLAP_ARMATURE_KG_M2 = 2e-8
+FLAP_DAMPING_RATIO = 1.0
+
+
+#: Gap (m) between a seated cable's top and the lowest point the flaps sweep.
+FLAP_CLEARANCE_M = 2e-4
+
+
+def _flap_walls(slot_width_m: float) -> float:
+    """y (m, F) of the inner face of a flap clip's walls."""
+    return 0.5 * slot_width_m + FLAP_THICKNESS_M + 0.0001
+
+
+def _flap_hinge(slot_width_m: float, entrance_m: float) -> tuple[float, float]:
+    """(y of the hinge line in F, flap length) (m) of a flap clip (the flap's mid-plane,
+    clear of the wall when open)."""
+    y_h = _flap_walls(slot_width_m) - 0.5 * FLAP_THICKNESS_M - 0.0002
+    return y_h, y_h - 0.5 * entrance_m
+
+
+def flap_damping_nms_rad(stiffness_nm_rad: float) -> float:
+    """Hinge damping (N m s/rad) giving FLAP_DAMPING_RATIO at ``stiffness_nm_rad``."""
+    return 2.0 * FLAP_DAMPING_RATIO * math.sqrt(stiffness_nm_rad * FLAP_ARMATURE_KG_M2)
 
 
 @dataclass(frozen=True)
@@ -81,7 +106,10 @@ def clip_geometry(fixture: FixtureConfig, scene: SceneConfig) -> ClipGeometry:
     if fixture.entrance == "flaps":
         slot = (fixture.slot_width_m if fixture.slot_width_m is not None
                 else FLAP_SLOT_RATIO * dia)
-        hinge = 1.1 * dia
+        # hinge high enough that the flaps sweep clear of a cable lying on the seat: they
+        # snap closed over it instead of jamming against its sides
+        _, flap_l = _flap_hinge(slot, FLAP_ENTRANCE_RATIO * dia)
+        hinge = max(1.1 * dia, dia + flap_l + FLAP_THICKNESS_M + FLAP_CLEARANCE_M)
         return ClipGeometry(name=fixture.name, position_m=fixture.position_m,
                             yaw_rad=fixture.yaw_rad, top_z_m=base, slot_width_m=slot,
                             entrance_m=FLAP_ENTRANCE_RATIO * dia, lip_bottom_m=hinge,
@@ -141,9 +169,8 @@ def _flap_parts(geom: ClipGeometry, cls: str) -> list[str]:
     """Walls, 45 deg lead-in plates and two hinged spring flaps of a flap clip (frame F)."""
     half_l = 0.5 * geom.length_m
     t = FLAP_THICKNESS_M
-    wp = 0.5 * geom.slot_width_m + t + 0.0001          # inner face of the walls
-    y_h = wp - 0.5 * t - 0.0002     # hinge line (flap mid-plane), clear of the wall when open
-    flap_l = y_h - 0.5 * geom.entrance_m
+    wp = _flap_walls(geom.slot_width_m)          # inner face of the walls
+    y_h, flap_l = _flap_hinge(geom.slot_width_m, geom.entrance_m)
     z_h = geom.lip_bottom_m
     top = 0.5 * FUNNEL_TOP_RATIO * geom.diameter_m
     h_f = max(top - wp, 0.001)
@@ -169,7 +196,8 @@ def _flap_parts(geom: ClipGeometry, cls: str) -> list[str]:
                    f'axis="{_fmt([sign, 0, 0])}" limited="true" range="0 90" '   # degrees (MJCF default)
                    f'stiffness="{geom.flap_stiffness_nm_rad:g}" '
                    f'springref="{-math.degrees(FLAP_PRELOAD_RAD):.6g}" '
-                   f'damping="2e-06" armature="2e-08" solreflimit="0.004 1"/>')
+                   f'damping="{flap_damping_nms_rad(geom.flap_stiffness_nm_rad):.6g}" '
+                   f'armature="{FLAP_ARMATURE_KG_M2:g}" solreflimit="0.004 1"/>')
         out.append(f'    <geom name="fixture_{geom.name}_flap_{side}" {cls} type="box" '
                    f'size="{_fmt([half_l, 0.5 * flap_l, 0.5 * t])}" '
                    f'pos="{_fmt([0, -sign * 0.5 * flap_l, 0])}" friction="{FLAP_FRICTION:g} 0.005 0.0001" '
@@ -186,9 +214,11 @@ def seated(geom: ClipGeometry, cable_w: np.ndarray, radius_m: float) -> bool:
     """
     pts = _densify(cable_w, 0.001)
     f = geom.to_frame(pts)
+    # flaps: the whole cross-section below the closed flaps (they swing over it)
+    below = geom.lip_bottom_m - (radius_m if geom.entrance_style == "flaps" else 0.5 * radius_m)
     inside = ((np.abs(f[:, 0]) <= 0.5 * geom.length_m)
               & (np.abs(f[:, 1]) <= 0.5 * geom.slot_width_m)
-              & (f[:, 2] <= geom.lip_bottom_m - 0.5 * radius_m)
+              & (f[:, 2] <= below)
               & (f[:, 2] >= -radius_m))
     return bool(inside.any())
 

@@ -291,7 +291,9 @@ def test_followed_after_seated_metric_counts_arc_length_gained_after_the_first_s
 
 def test_flap_stiffness_option_sets_the_hinges_and_a_weak_clip_still_takes_a_pressed_cable():
     """fixtures[].flap_stiffness_nm_rad (N m/rad) is the flap hinges' stiffness (default
-    FLAP_STIFFNESS_NM_RAD); a 2e-6 clip (the demo's) still seats a pressed cable."""
+    FLAP_STIFFNESS_NM_RAD); a 2e-6 clip (the demo's) takes the cable under its own weight
+    (a 2 cm segment weighs ~4 mN) and keeps it under a pull along the slot, but not under
+    1 N upwards (docs/scene.md)."""
     def flap_stiffness(world):
         m = world.model
         return [float(m.jnt_stiffness[j]) for j in range(m.njnt)
@@ -302,5 +304,6 @@ def test_flap_stiffness_option_sets_the_hinges_and_a_weak_clip_still_takes_a_pre
     world = _press_scene(entrance="flaps", flap_stiffness_nm_rad=2e-6)
     assert flap_stiffness(world) == pytest.approx([2e-6, 2e-6])
     res = _press_and_pull(world)
-    assert res["finite"] and not res["before"]
+    assert res["finite"] and res["before"]
     assert res["pressed"] and res["released"] and res["pull_along"], res
+    assert not res["pull_up"], res
