@@ -11,6 +11,7 @@ MJCF through ``importlib.util.find_spec("sim")`` (which does not execute the pac
 
 from __future__ import annotations
 
+import ctypes
 import importlib.util
 import math
 from collections.abc import Sequence
@@ -138,7 +139,9 @@ class RobotKinematics:
         for frame in required_frames:
             self.frame_id(frame)  # raises if absent
         self._ref_columns: dict[tuple[str, str], np.ndarray | None] = {}
-        self._batches: dict[tuple, TermBatch] = {}  # TermBatch.for_terms cache
+        #: for the solvers: problem structure -> precomputed evaluation (TermBatch, ...)
+        self.solver_cache: dict[tuple, object] = {}
+        self._frame_table: tuple[object, np.ndarray | None] = (None, None)
 
     # -- frames ---------------------------------------------------------------------------
     def frame_id(self, name: str, field: str = "frame") -> int:
@@ -166,6 +169,15 @@ class RobotKinematics:
                                 dtype=int)
             self._ref_columns[key] = cols
         return self._ref_columns[key]
+
+    def frame_table(self) -> np.ndarray | None:
+        """Live (nframes, 12) view of pinocchio's frame placements ``data.oMf`` (row i:
+        R_i^T row-major, i.e. R_i column-major as Eigen stores it, then p_i), valid after
+        ``updateFramePlacements``; None if this pinocchio build lays them out differently
+        (checked once against ``data.oMf``, then the solvers copy frame by frame)."""
+        if self._frame_table[0] is not self.data:
+            self._frame_table = (self.data, _live_frame_table(self.model, self.data))
+        return self._frame_table[1]
 
     # -- joint vectors --------------------------------------------------------------------
     def to_model_q(self, q_rad: np.ndarray) -> np.ndarray:
@@ -256,6 +268,35 @@ class RobotKinematics:
             return self.fk(q_rad, (frame,))[frame]
         poses = self.fk(q_rad, (frame, relative_to))
         return np.linalg.inv(poses[relative_to]) @ poses[frame]
+
+
+def _live_frame_table(model: pin.Model, data: pin.Data) -> np.ndarray | None:
+    """A numpy view on the memory of ``data.oMf`` (an aligned vector of SE3: 9 doubles of
+    column-major rotation, 3 of translation, 96 bytes each), or None if the layout is not
+    exactly that. The view does not own the memory: the caller keeps ``data`` alive."""
+    n = model.nframes
+    try:
+        base = data.oMf[0].rotation.ctypes.data
+        for i in range(n):
+            M = data.oMf[i]
+            if (M.rotation.ctypes.data != base + 96 * i or M.rotation.strides != (8, 24)
+                    or M.translation.ctypes.data != base + 96 * i + 72):
+                return None
+        table = np.ctypeslib.as_array((ctypes.c_double * (12 * n)).from_address(base))
+        table = table.reshape(n, 12)
+    except (AttributeError, TypeError, ValueError):
+        return None
+    rng = np.random.default_rng(0)
+    q = np.clip(rng.uniform(-1.0, 1.0, model.nq), model.lowerPositionLimit,
+                model.upperPositionLimit)
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    for i in range(n):
+        M = data.oMf[i]
+        if not (np.array_equal(table[i, :9], M.rotation.T.reshape(9))
+                and np.array_equal(table[i, 9:], M.translation)):
+            return None
+    return table
 
 
 def fk(kin: RobotKinematics, q_rad: np.ndarray) -> dict[str, np.ndarray]:
@@ -425,25 +466,27 @@ class PointTerm:
     """3-D term: position of ``point`` (m, ``frame`` axes; None = origin) fixed in
     ``frame``, relative to the origin of ``ref`` and in ``ref``'s axes (ref None = W)."""
 
-    __slots__ = ("frame", "ref", "point", "key")
+    __slots__ = ("frame", "ref", "point", "skey")
 
     def __init__(self, frame: str, ref: str | None = None, point: np.ndarray | None = None
                  ) -> None:
         self.frame, self.ref = frame, ref
         self.point = np.zeros(3) if point is None else np.array(point, dtype=float).reshape(3)
-        self.key = ("p", frame, ref, self.point.tobytes())
+        #: structure key: equal keys, equal values (terms are shared within a problem)
+        self.skey = ("p", frame, ref, self.point.tobytes())
 
 
 class RotationErrorTerm:
     """3-D term: rotation vector log(``target_R`` R^T) (rad), R the rotation of ``frame``
     in ``ref`` (ref None = W): the rotation error of the pose objectives."""
 
-    __slots__ = ("frame", "ref", "target_R", "key")
+    __slots__ = ("frame", "ref", "target_R", "skey")
 
     def __init__(self, frame: str, ref: str | None, target_R: np.ndarray) -> None:
         self.frame, self.ref = frame, ref
         self.target_R = np.array(target_R, dtype=float).reshape(3, 3)
-        self.key = ("r", frame, ref, self.target_R.tobytes())
+        #: structure key (without the target, which is passed at evaluation)
+        self.skey = ("r", frame, ref)
 
 
 KinematicTerm = PointTerm | RotationErrorTerm
@@ -491,9 +534,11 @@ def _log3_batch(rows: list[list[float]]) -> tuple[np.ndarray, np.ndarray, list[i
 class TermBatch:
     """Values and exact Jacobians of P point terms and Q rotation-error terms at once.
 
-    Built by :meth:`for_terms` (cached per model and structure, so solving many problems
-    of the same shape reuses it). One ``computeJointJacobians`` and a fixed number of
-    batched numpy operations per evaluation, whatever P and Q.
+    ``points``: (frame, ref, point) of the point terms, ``rotations``: (frame, ref) of the
+    rotation terms (ref None = W); the rotation targets are passed to :meth:`evaluate`, so
+    that one batch serves all problems of the same structure (the solvers cache them in
+    ``kin.solver_cache``). One ``computeJointJacobians`` and a fixed number of batched
+    numpy operations per evaluation, whatever P and Q.
 
     With the world-frame (spatial) joint Jacobian J of pinocchio (``data.J``) and 0/1
     masks m_f of the joints supporting each frame, the relative twist of ``frame`` with
@@ -514,60 +559,44 @@ class TermBatch:
         self.P, self.Q = P, Q = len(points), len(rotations)
         self.K = K = P + Q
         pairs = [(f, r) for f, r, _ in points] + list(rotations)
-        joints: list[int] = []
-        fj, rj, pl_f, pl_r, masks = [], [], [], [], []
+        fids: list[list[int]] = [[], []]
+        masks = []
         for f, r in pairs:
             row = []
-            for name, js, pl in ((f, fj, pl_f), (r, rj, pl_r)):
-                if name is None:
-                    js.append(0)
-                    pl.append(np.eye(4))
-                    row.append(np.zeros(n))
-                    continue
-                frame = model.frames[kin.frame_id(name, "term frame")]
-                j = int(frame.parentJoint)
-                if j not in joints and j != 0:
-                    joints.append(j)
-                js.append(0 if j == 0 else joints.index(j) + 1)
-                pl.append(frame.placement.homogeneous)
+            for side, name in enumerate((f, r)):
+                fid = 0 if name is None else kin.frame_id(name, "term frame")  # 0: universe
+                fids[side].append(fid)
                 mask = np.zeros(n)
-                for s in model.supports[j]:
+                for s in model.supports[model.frames[fid].parentJoint]:
                     if s > 0:
                         mask[model.joints[s].idx_v] = 1.0
                 row.append(mask)
             masks.append(row[0] - row[1])
-        self._joints = tuple(joints)
-        self._Tj = np.zeros((len(joints) + 1, 4, 4))
-        self._Tj[0] = np.eye(4)  # the universe (W)
-        self._idx = np.array(fj + rj, dtype=np.intp)
-        self._pl = np.array(pl_f + pl_r).reshape(2 * K, 4, 4)
-        self._Tsel = np.empty((2 * K, 4, 4))
-        self._TT = np.empty((2 * K, 4, 4))
-        self._ch = np.ones((P, 4, 1))
-        for k, (_, _, c) in enumerate(points):
-            self._ch[k, :3, 0] = c
+        self._fidx = np.array(fids[0] + fids[1], dtype=np.intp)  # frames (K), then refs (K)
+        used = sorted(set(self._fidx.tolist()))
+        self._fallback_fids = used  # for the copy path (no live frame table)
+        self._fallback_idx = np.array([used.index(i) for i in self._fidx.tolist()], dtype=np.intp)
+        self._fallback_table = np.zeros((len(used), 12))
+        self._c_row = np.array([c for _, _, c in points], dtype=float).reshape(P, 1, 3)
         self._M = np.repeat(np.array(masks).reshape(K, n), 3, axis=0)
         self._G = np.zeros((K, 3, 6))
         self._val = np.empty((K, 3, 1))
         self._eye3 = np.eye(3)
-        #: structure key (frames, references, points) set by :meth:`for_terms`.
-        self.key: tuple = ()
+        kin.frame_table()  # its check FK runs now, not in the middle of a solve
 
-    @classmethod
-    def for_terms(cls, kin: RobotKinematics, points: Sequence[PointTerm],
-                  rotations: Sequence[RotationErrorTerm]) -> TermBatch:
-        """The (cached) batch for these terms' frames, references and points; the rotation
-        terms' targets are passed to :meth:`evaluate`."""
-        key = (tuple((t.frame, t.ref, t.point.tobytes()) for t in points),
-               tuple((t.frame, t.ref) for t in rotations))
-        batch = kin._batches.get(key)
-        if batch is None:
-            if len(kin._batches) > 64:
-                kin._batches.clear()
-            batch = kin._batches[key] = cls(kin, [(t.frame, t.ref, t.point) for t in points],
-                                            [(t.frame, t.ref) for t in rotations])
-            batch.key = key
-        return batch
+    def _frames(self, table: np.ndarray | None) -> np.ndarray:
+        """(2K, 12) rows [R^T row-major, p] of the terms' frames then references, after
+        FK: gathered from the live frame ``table``, else copied frame by frame."""
+        kin = self.kin
+        if table is not None:
+            pin.updateFramePlacements(kin.model, kin.data)
+            return table.take(self._fidx, axis=0)
+        T = self._fallback_table
+        for k, fid in enumerate(self._fallback_fids):
+            M = pin.updateFramePlacement(kin.model, kin.data, fid)
+            T[k, :9] = M.rotation.T.reshape(9)
+            T[k, 9:] = M.translation
+        return T.take(self._fallback_idx, axis=0)
 
     def evaluate(self, q_model: np.ndarray, jacobian: bool, target_R: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray | None]:
@@ -576,30 +605,29 @@ class TermBatch:
         (3K, n). ``target_R``: (Q, 3, 3) the rotation terms' targets. The arrays are
         reused by the next call."""
         kin = self.kin
-        model, data = kin.model, kin.data
+        table = kin.frame_table()  # before FK: its first call runs a check FK
         if jacobian:
-            pin.computeJointJacobians(model, data, q_model)
+            pin.computeJointJacobians(kin.model, kin.data, q_model)
         else:
-            pin.forwardKinematics(model, data, q_model)
-        oMi = data.oMi
-        Tj = self._Tj
-        for k, j in enumerate(self._joints, 1):
-            Tj[k] = oMi[j].homogeneous
-        np.take(Tj, self._idx, axis=0, out=self._Tsel)
-        TT = np.matmul(self._Tsel, self._pl, out=self._TT)  # frames (K), then references (K)
+            pin.forwardKinematics(kin.model, kin.data, q_model)
+        F = self._frames(table)
         K, P, Q = self.K, self.P, self.Q
-        Tf, Tr = TT[:K], TT[K:]
-        RrT = Tr[:, :3, :3].transpose(0, 2, 1).copy()  # contiguous: faster products
+        RT = F[:, :9].reshape(2 * K, 3, 3)  # R^T of the frames (K), then of the references
+        pos = F[:, 9:]
+        RfT, RrT = RT[:K], RT[K:]
         val, G = self._val, self._G
         if P:
-            x = np.matmul(Tf[:P], self._ch)[:, :3, 0]  # world points
-            np.matmul(RrT[:P], (x - Tr[:P, :3, 3])[:, :, None], out=val[:P])
+            RrTp = RrT[:P]
+            x = np.matmul(self._c_row, RfT[:P])[:, 0]  # (R_f c)^T
+            x += pos[:P]  # world points
+            np.matmul(RrTp, (x - pos[K:K + P])[:, :, None], out=val[:P])
             if jacobian:
-                G[:P, :, :3] = RrT[:P]
-                np.matmul(RrT[:P], x.dot(_NEG_SKEW).reshape(P, 3, 3), out=G[:P, :, 3:])
+                G[:P, :, :3] = RrTp
+                np.matmul(RrTp, x.dot(_NEG_SKEW).reshape(P, 3, 3), out=G[:P, :, 3:])
         if Q:
-            # E = R_t R^T with R = R_ref^T R_f
-            E = np.matmul(target_R, np.matmul(RrT[P:], Tf[P:, :3, :3]).transpose(0, 2, 1))
+            RrTq = RrT[P:]
+            # E = R_t R^T with R = R_ref^T R_f:  E = R_t R_f^T R_ref
+            E = np.matmul(np.matmul(target_R, RfT[P:]), RrTq.transpose(0, 2, 1))
             r, coef, near_pi = _log3_batch(E.reshape(Q, 9).dot(_VEE_TRACE).tolist())
             val[P:, :, 0] = r
             if jacobian:
@@ -610,14 +638,14 @@ class TermBatch:
                 mJ -= 0.5 * rS
                 mJ += self._eye3
                 np.negative(mJ, out=mJ)
-                np.matmul(mJ, RrT[P:], out=G[P:, :, 3:])
+                np.matmul(mJ, RrTq, out=G[P:, :, 3:])
             for k in near_pi:  # pinocchio's exact branch
                 val[P + k, :, 0] = pin.log3(E[k])
                 if jacobian:
-                    G[P + k, :, 3:] = -pin.Jlog3(E[k]).dot(RrT[P + k])
+                    G[P + k, :, 3:] = -pin.Jlog3(E[k]).dot(RrTq[k])
         values = val.reshape(3 * K)
         if not jacobian:
             return values, None
-        GJ = G.reshape(3 * K, 6).dot(data.J)
+        GJ = G.reshape(3 * K, 6).dot(kin.data.J)
         GJ *= self._M
         return values, GJ

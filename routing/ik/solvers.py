@@ -21,6 +21,7 @@ residual (for "fast" and "slsqp" the best point found; DLS returns its last iter
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -119,55 +120,46 @@ class Problem:
 
     def _compile(self, kin: RobotKinematics) -> None:
         """Split the objectives into the batched part (e = offset + C t(q), t the stacked
-        kinematic terms, shared terms once) and the rest (evaluated one by one)."""
+        kinematic terms; point terms with equal structure keys computed once) and the rest
+        (evaluated one by one). The structure (TermBatch, C) is cached in
+        ``kin.solver_cache``; only offsets and rotation targets are read per problem."""
         offset = np.zeros(self.m)
-        index: dict[tuple, tuple[int, int]] = {}
-        points: list[PointTerm] = []
-        rotations: list[RotationErrorTerm] = []
-        entries: list[tuple[int, tuple[int, int], float]] = []  # (row, term, coef)
+        sig: list[tuple[int, float, tuple]] = []
+        terms: list = []
+        targets: list[np.ndarray] = []
         others = []
         for k, (obj, rows) in enumerate(self._rows):
             form = obj.affine_terms()
             if form is None:
                 others.append((obj, rows))
                 continue
-            where = f"objectives[{k}] ({obj.name}).affine_terms()"
             off = form.offset
             if not isinstance(off, np.ndarray) or off.shape != (obj.dim,):
-                raise IKError(f"{where}.offset: expected an array of shape ({obj.dim},)")
+                raise IKError(f"objectives[{k}] ({obj.name}).affine_terms().offset: expected "
+                              f"an array of shape ({obj.dim},)")
             offset[rows] = off
             for row, coef, term in form.terms:
-                if not (isinstance(row, int) and 0 <= row <= obj.dim - 3):
-                    raise IKError(f"{where}: term row {row!r} outside 0..{obj.dim - 3}")
-                j = index.get(term.key)
-                if j is None:
-                    if isinstance(term, PointTerm):
-                        j = index[term.key] = (0, len(points))
-                        points.append(term)
-                    elif isinstance(term, RotationErrorTerm):
-                        j = index[term.key] = (1, len(rotations))
-                        rotations.append(term)
-                    else:
-                        raise IKError(f"{where}: expected PointTerm or RotationErrorTerm terms, "
-                                      f"got {type(term).__name__}")
-                entries.append((rows.start + row, j, float(coef)))
+                if type(term) is RotationErrorTerm:
+                    targets.append(term.target_R)
+                elif type(term) is not PointTerm:
+                    raise IKError(f"objectives[{k}] ({obj.name}).affine_terms(): expected "
+                                  f"PointTerm or RotationErrorTerm, got {type(term).__name__}")
+                if not (type(row) is int and 0 <= row <= obj.dim - 3):
+                    raise IKError(f"objectives[{k}] ({obj.name}).affine_terms(): term row "
+                                  f"{row!r} outside 0..{obj.dim - 3}")
+                sig.append((rows.start + row, coef, term.skey))
+                terms.append(term)
         self._batch = None
-        if entries:
-            self._batch = TermBatch.for_terms(kin, points, rotations)
-            key = (self._batch.key, self.m, tuple(entries))
-            C = _C_CACHE.get(key)
-            if C is None:
-                if len(_C_CACHE) > 256:
-                    _C_CACHE.clear()
-                C = np.zeros((self.m, 3 * (len(points) + len(rotations))))
-                eye = np.arange(3)
-                for row, (kind, i), coef in entries:
-                    C[row + eye, 3 * (i + kind * len(points)) + eye] += coef
-                _C_CACHE[key] = C
-            self._C = C
-            self._Cw = self._sqrt_w_col * C
-            self._target_R = (np.array([t.target_R for t in rotations]) if rotations
-                              else np.zeros((0, 3, 3)))
+        if sig:
+            key = ("problem", self.m, tuple(sig))
+            cached = kin.solver_cache.get(key)
+            if cached is None:
+                if len(kin.solver_cache) > 256:
+                    kin.solver_cache.clear()
+                cached = kin.solver_cache[key] = _build_structure(kin, self.m, sig, terms)
+            self._batch, self._C = cached
+            self._Cw = self._sqrt_w_col * self._C
+            self._target_R = np.array(targets) if targets else np.zeros((0, 3, 3))
         self._offset = offset
         self._others = tuple(others)
         self._other_frames = tuple(sorted({f for obj, _ in others for f in obj.frames}))
@@ -214,8 +206,32 @@ class Problem:
         return tuple(e[rows].copy() for _, rows in self._rows)
 
 
-#: Problem structure -> its C matrix (problems of the same shape share it).
-_C_CACHE: dict[tuple, np.ndarray] = {}
+def _build_structure(kin: RobotKinematics, m: int, sig: list[tuple[int, float, tuple]],
+                     terms: list) -> tuple[TermBatch, np.ndarray]:
+    """TermBatch of the distinct terms (points by structure key, then rotations in order)
+    and C (m, 3K) with e = offset + C t."""
+    index: dict[tuple, int] = {}
+    points: list[PointTerm] = []
+    rotations: list[RotationErrorTerm] = []
+    slots: list[tuple[int, int]] = []  # (kind, i) of each entry of sig
+    for (_, _, skey), term in zip(sig, terms, strict=True):
+        if type(term) is PointTerm:
+            i = index.get(skey)
+            if i is None:
+                i = index[skey] = len(points)
+                points.append(term)
+            slots.append((0, i))
+        else:
+            slots.append((1, len(rotations)))
+            rotations.append(term)
+    P = len(points)
+    C = np.zeros((m, 3 * (P + len(rotations))))
+    eye = np.arange(3)
+    for (row, coef, _), (kind, i) in zip(sig, slots, strict=True):
+        C[row + eye, 3 * (i + kind * P) + eye] += coef
+    batch = TermBatch(kin, [(t.frame, t.ref, t.point) for t in points],
+                      [(t.frame, t.ref) for t in rotations])
+    return batch, C
 
 
 # ---------------------------------------------------------------------------------------
@@ -229,8 +245,10 @@ def _clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 def _spd_try(H: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
-    """Solve H x = b by Cholesky; (x, True), or (garbage, False) if H is not PD."""
-    _, x, info = _posv(H, b)
+    """Solve H x = b by Cholesky; (x, True), or (garbage, False) if H is not PD.
+    H (symmetric, C-contiguous) is overwritten: passing it as the Fortran-ordered H.T
+    spares LAPACK's copy (H = H.T)."""
+    _, x, info = _posv(H.T, b, overwrite_a=True)
     return x, info == 0
 
 
@@ -305,20 +323,18 @@ def _prepare(kin: RobotKinematics, q0: object, objectives, bounds) -> tuple:
         if lo_p.shape != (kin.nq,) or hi_p.shape != (kin.nq,):
             raise IKError(f"bounds: expected two arrays of shape ({kin.nq},), got "
                           f"{lo_p.shape} and {hi_p.shape}")
-        if np.any(np.isnan(lo_p)) or np.any(np.isnan(hi_p)) or np.any(lo_p > hi_p):
+        if not (lo_p <= hi_p).all():  # also False for NaN
             raise IKError("bounds: need lower <= upper for every joint, no NaN")
         lo, hi = kin.to_model_q(lo_p), kin.to_model_q(hi_p)
-    q = np.clip(kin.to_model_q(q_pub), lo, hi)
+    q = _clip(kin.to_model_q(q_pub), lo, hi)
     return problem, q, lo, hi
 
 
 def _result(problem: Problem, q: np.ndarray, it: int, status: str, converged: bool,
             method: str) -> IKResult:
-    errors = problem.errors(q)
-    cost2 = 0.0
-    for obj, e in zip(problem.objectives, errors, strict=True):
-        cost2 += float(e @ (obj.weight * e))
-    return IKResult(q_rad=problem.kin.from_model_q(q), weighted_error=float(np.sqrt(cost2)),
+    errors = problem.errors(q)  # also leaves the full error vector in problem._last_e
+    re = problem._last_e * problem.sqrt_w
+    return IKResult(q_rad=problem.kin.from_model_q(q), weighted_error=math.sqrt(float(re.dot(re))),
                     iterations=it, status=status, converged=converged, method=method,
                     errors=errors)
 
@@ -347,16 +363,22 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
     cost = 0.5 * float(r.dot(r))
     H = A.T.dot(A)
     g = A.T.dot(r)
-    scale = float(np.max(np.diag(H))) if problem.m else 0.0
+    scale = float(H.diagonal().max()) if problem.m else 0.0
     if not scale > 0.0:
         return _result(problem, q, 0, "no sensitivity (zero Jacobian)", True, "fast")
     lam = LM_LAMBDA0 * scale
     lam_min = 1e-14 * scale
     nu = 2.0
-    S = np.zeros((n, n))
-    s_active = False
+    eye = np.eye(n)
+    S: np.ndarray | None = None  # second-order estimate (None: zero, Gauss-Newton)
+    B = H  # model Hessian without damping: H + S
+    mg = -g
     no_fixed = np.zeros(n, dtype=bool)
-    was_fixed = no_fixed
+    was_fixed = fixed = no_fixed
+    # joints at a bound (kept up to date from the steps instead of recomputed)
+    at_lo = q <= lo
+    at_hi = q >= hi
+    on_bound = bool(at_lo.any() or at_hi.any())
     status, converged = "max_iter", False
     it = 0
     while it < max_iter:
@@ -364,24 +386,20 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
         if cost == 0.0:
             status, converged = "converged (zero cost)", True
             break
-        B = H + S if s_active else H
         # guess of the active set: joints at a bound whose gradient points out of the box,
         # or that the previous step's box QP kept at the bound
-        at_lo = q <= lo
-        at_hi = q >= hi
         any_fixed = False
-        if _nnz(at_lo) or _nnz(at_hi):
+        if on_bound:
             fixed = (at_lo & (g > 0.0)) | (at_hi & (g < 0.0)) | ((at_lo | at_hi) & was_fixed)
-            any_fixed = _nnz(fixed) > 0
-        rhs = -g
+            any_fixed = bool(fixed.any())
         if any_fixed:
+            rhs = mg.copy()
             rhs[fixed] = 0.0
+        else:
+            rhs = mg
         while True:  # damping that makes the model positive definite
-            M = B.copy()
-            M.reshape(-1)[::n + 1] += lam
-            Mf = M
+            Mf = B + lam * eye
             if any_fixed:
-                Mf = M.copy()
                 Mf[fixed] = 0.0
                 Mf[:, fixed] = 0.0
                 Mf[fixed, fixed] = 1.0
@@ -390,26 +408,27 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
                 break
             lam = max(4.0 * lam, 1e-8 * scale)
         q_new = q + dq
-        exact = not (_nnz(q_new < lo) or _nnz(q_new > hi))
+        exact = not ((q_new < lo).any() or (q_new > hi).any())
         if exact and any_fixed:  # KKT: the fixed joints' multipliers must push outward
-            mult = (M[fixed].dot(dq) + g[fixed]) * np.where(at_lo[fixed], 1.0, -1.0)
-            exact = not _nnz(mult < 0.0)
-        if not exact:  # solve the model on the box exactly (needs the full model PD)
-            while not _spd_try(M, g)[1]:
+            mult = ((B[fixed].dot(dq) + lam * dq[fixed] + g[fixed])
+                    * np.where(at_lo[fixed], 1.0, -1.0))
+            exact = not (mult < 0.0).any()
+        if exact:
+            step_fixed = fixed if any_fixed else no_fixed
+            # M dq = -g on the free joints and dq = 0 on the fixed ones, hence
+            # dq.B.dq = -g.dq - lam dq.dq
+            pred = 0.5 * (lam * float(dq.dot(dq)) + float(mg.dot(dq)))
+        else:  # solve the model on the box exactly (needs the full model PD)
+            while not _spd_try(B + lam * eye, g)[1]:
                 lam = max(4.0 * lam, 1e-8 * scale)
-                M = B.copy()
-                M.reshape(-1)[::n + 1] += lam
-            dq = box_qp(M, g, lo - q, hi - q, x_start=dq)
+            dq = box_qp(B + lam * eye, g, lo - q, hi - q, x_start=dq)
             q_new = _clip(q + dq, lo, hi)  # guard against rounding at the bounds
             dq = q_new - q
             step_fixed = (q_new <= lo) | (q_new >= hi)
-        else:
-            step_fixed = fixed if any_fixed else no_fixed
-        pred = -float(g.dot(dq)) - 0.5 * float(dq.dot(B.dot(dq)))
+            pred = float(mg.dot(dq)) - 0.5 * float(dq.dot(B.dot(dq)))
         if not pred > 0.0:
-            if s_active:  # the secant term spoilt the model: retry with Gauss-Newton
-                S = np.zeros((n, n))
-                s_active = False
+            if S is not None:  # the secant term spoilt the model: retry with Gauss-Newton
+                S, B = None, H
                 it -= 1  # no trial point evaluated
                 continue
             # Gauss-Newton model without descent on the box: first-order optimal, unless the
@@ -428,13 +447,24 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
         cost_new = 0.5 * float(r_new.dot(r_new))
         rho = (cost - cost_new) / pred
         if rho > 0.0:
-            g_new = A_new.T.dot(r_new)
-            S = _structured_secant(S, dq, g_new - g, (A_new - A).T.dot(r_new))
-            s_active = True
+            g_new = r_new.dot(A_new)
+            # (A_new - A)^T r_new = g_new - A^T r_new
+            S = _structured_secant(S, dq, g_new - g, g_new - r_new.dot(A))
             decrease = cost - cost_new
             q, cost, r, A, g = q_new, cost_new, r_new, A_new, g_new
+            mg = -g
             was_fixed = step_fixed
+            if exact:
+                if on_bound:  # only the fixed joints stayed at their bounds
+                    at_lo = at_lo & step_fixed
+                    at_hi = at_hi & step_fixed
+                    on_bound = any_fixed
+            else:
+                at_lo = q <= lo
+                at_hi = q >= hi
+                on_bound = bool(at_lo.any() or at_hi.any())
             H = A.T.dot(A)
+            B = H + S
             lam = max(lam * max(LM_DECREASE, 1.0 - (2.0 * rho - 1.0) ** 3), lam_min)
             nu = 2.0
             if decrease <= tol * cost:
@@ -443,40 +473,41 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
         else:
             lam *= nu
             nu *= 2.0
-            S = np.zeros((n, n))  # the secant term misled the model: restart from GN
-            s_active = False
+            S, B = None, H  # the secant term misled the model: restart from Gauss-Newton
             if lam > 1e16 * scale:
                 status, converged = "converged (damping limit)", True
                 break
     return _result(problem, q, it, status, converged, "fast")
 
 
-def _structured_secant(S: np.ndarray, s: np.ndarray, y: np.ndarray, y_sharp: np.ndarray
+def _structured_secant(S: np.ndarray | None, s: np.ndarray, y: np.ndarray, y_sharp: np.ndarray
                        ) -> np.ndarray:
     """Dennis-Gay-Welsch update of the second-order term S (sized as in NL2SOL).
 
-    ``s``: step; ``y``: change of the gradient A^T r; ``y_sharp`` = (A_new - A)^T r_new,
-    the part of ``y`` that S should explain. Skipped when s.y <= 0 (no curvature info).
+    ``S``: the current estimate (None: zero); ``s``: step; ``y``: change of the gradient
+    A^T r; ``y_sharp`` = (A_new - A)^T r_new, the part of ``y`` that S should explain.
+    Skipped when s.y <= 0 (no curvature info). Returns a new array.
     """
     sy = float(s.dot(y))
-    if not sy > 1e-300:
-        return S
-    Ss = S.dot(s)
-    sSs = float(s.dot(Ss))
-    if sSs != 0.0:
-        tau = min(1.0, abs(float(s.dot(y_sharp))) / abs(sSs))
-        if tau < 1.0:
-            S = tau * S
-            Ss = tau * Ss
-    w = (y_sharp - Ss) / sy
-    # S + w y^T + y w^T - (w.s / s.y) y y^T  =  S + [w, y] [y, w - c y]^T  (one product)
-    U = np.empty((2, s.shape[0]))
-    V = np.empty((2, s.shape[0]))
-    U[0] = w
-    U[1] = y
-    V[0] = y
-    np.subtract(w, (float(w.dot(s)) / sy) * y, out=V[1])
-    return S + U.T.dot(V)
+    if S is None:
+        if not sy > 1e-300:
+            return np.zeros((s.shape[0], s.shape[0]))
+        w = y_sharp / sy
+        S = 0.0
+    else:
+        if not sy > 1e-300:
+            return S
+        Ss = S.dot(s)
+        sSs = float(s.dot(Ss))
+        if sSs != 0.0:
+            tau = min(1.0, abs(float(s.dot(y_sharp))) / abs(sSs))
+            if tau < 1.0:
+                S = tau * S
+                Ss *= tau
+        w = (y_sharp - Ss) / sy
+    # S + w y^T + y w^T - (w.s / s.y) y y^T  =  S + [w, y]^T [y, w - c y]  (one product)
+    V1 = w - (float(w.dot(s)) / sy) * y
+    return np.array((w, y)).T.dot(np.array((y, V1))) + S
 
 
 def solve_sqp(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Objective],
