@@ -497,6 +497,7 @@ _NEG_SKEW = np.zeros((3, 9))
 for _i, _j, _k, _s in ((0, 1, 2, 1), (0, 2, 1, -1), (1, 0, 2, -1), (1, 2, 0, 1),
                        (2, 0, 1, 1), (2, 1, 0, -1)):
     _NEG_SKEW[_k, 3 * _i + _j] = _s
+_HALF_NEG_SKEW = 0.5 * _NEG_SKEW
 #: E.reshape(9) @ _VEE_TRACE = [vee(E - E^T) / 2, trace(E) / 2] = [sin(a) u, cos(a) + 1/2].
 _VEE_TRACE = np.zeros((9, 4))
 for _r, (_a, _b) in enumerate(((7, 5), (2, 6), (3, 1))):
@@ -509,10 +510,11 @@ _COS_NEAR_PI = -0.999
 _SMALL_ANGLE = 1e-2
 
 
-def _log3_batch(rows: list[list[float]]) -> tuple[np.ndarray, np.ndarray, list[int]]:
-    """From rows [sin(a) u, cos(a) + 1/2] (u the axis): rotation vectors a u (Q, 3), the Jlog3
-    coefficients 1/a^2 - (1 + cos a) / (2 a sin a) (Q, 1, 1) and the indices of the rows
-    too close to a = pi for the axis to be accurate (left to pinocchio)."""
+def _log3_rows(rows: list[list[float]], r_out: np.ndarray, ncoef_out: np.ndarray) -> list[int]:
+    """From rows [sin(a) u, cos(a) + 1/2] (u the rotation axis, a its angle): writes the
+    rotation vectors a u into ``r_out`` (Q, 3) and minus the Jlog3 coefficients
+    -(1/a^2 - (1 + cos a) / (2 a sin a)) into ``ncoef_out`` (Q,); returns the indices of
+    the rows too close to a = pi for the axis to be accurate (left to pinocchio)."""
     out, coefs, near = [], [], []
     for k, (vx, vy, vz, c) in enumerate(rows):
         c -= 0.5
@@ -522,13 +524,15 @@ def _log3_batch(rows: list[list[float]]) -> tuple[np.ndarray, np.ndarray, list[i
         out.append((vx * f, vy * f, vz * f))
         if a < _SMALL_ANGLE:
             a2 = a * a
-            coefs.append(1.0 / 12.0 + a2 * (1.0 / 720.0 + a2 / 30240.0))
+            coefs.append(-1.0 / 12.0 - a2 * (1.0 / 720.0 + a2 / 30240.0))
         elif c < _COS_NEAR_PI:
             coefs.append(0.0)
             near.append(k)
         else:
-            coefs.append(1.0 / (a * a) - (1.0 + c) / (2.0 * a * s))
-    return np.array(out), np.array(coefs).reshape(-1, 1, 1), near
+            coefs.append((1.0 + c) / (2.0 * a * s) - 1.0 / (a * a))
+    r_out[...] = out
+    ncoef_out[...] = coefs
+    return near
 
 
 class TermBatch:
@@ -538,7 +542,7 @@ class TermBatch:
     rotation terms (ref None = W); the rotation targets are passed to :meth:`evaluate`, so
     that one batch serves all problems of the same structure (the solvers cache them in
     ``kin.solver_cache``). One ``computeJointJacobians`` and a fixed number of batched
-    numpy operations per evaluation, whatever P and Q.
+    numpy operations on preallocated buffers per evaluation, whatever P and Q.
 
     With the world-frame (spatial) joint Jacobian J of pinocchio (``data.J``) and 0/1
     masks m_f of the joints supporting each frame, the relative twist of ``frame`` with
@@ -577,75 +581,112 @@ class TermBatch:
         self._fallback_fids = used  # for the copy path (no live frame table)
         self._fallback_idx = np.array([used.index(i) for i in self._fidx.tolist()], dtype=np.intp)
         self._fallback_table = np.zeros((len(used), 12))
-        self._c_row = np.array([c for _, _, c in points], dtype=float).reshape(P, 1, 3)
         self._M = np.repeat(np.array(masks).reshape(K, n), 3, axis=0)
-        self._G = np.zeros((K, 3, 6))
-        self._val = np.empty((K, 3, 1))
+        # buffers and their views (all evaluations write into them)
+        self._F = F = np.empty((2 * K, 12))  # rows [R^T row-major, p]
+        RT = F[:, :9].reshape(2 * K, 3, 3)
+        pos = F[:, 9:]
+        self.values = np.empty(3 * K + 1)  # term values, then a constant 1 (for offsets)
+        self.values[-1] = 1.0
+        val = self.values[:3 * K].reshape(K, 3, 1)
+        self._G = G = np.zeros((K, 3, 6))
+        self._G2 = G.reshape(3 * K, 6)
+        self._GJ = np.empty((3 * K, n))
+        if P:
+            self._c_row = np.array([c for _, _, c in points], dtype=float).reshape(P, 1, 3)
+            self._RfT_p, self._RrT_p = RT[:P], RT[K:K + P]
+            self._pf_p, self._pr_p = pos[:P], pos[K:K + P]
+            self._x3 = np.empty((P, 1, 3))
+            self._x = self._x3[:, 0]
+            self._d = np.empty((P, 3, 1))
+            self._d2 = self._d[:, :, 0]
+            self._val_p = val[:P]
+            self._xs = np.empty((P, 9))
+            self._xs3 = self._xs.reshape(P, 3, 3)
+            self._G_pv, self._G_pw = G[:P, :, :3], G[:P, :, 3:]
+        if Q:
+            self._RfT_q, self._RrT_q = RT[P:K], RT[K + P:]
+            self._Rr_q = self._RrT_q.transpose(0, 2, 1)
+            self._tmp_q = np.empty((Q, 3, 3))
+            self._E = np.empty((Q, 3, 3))
+            self._E9 = self._E.reshape(Q, 9)
+            self._vc = np.empty((Q, 4))
+            self._r = val[P:, :, 0]
+            self._ncoef = np.empty((Q, 1, 1))
+            self._ncoef1 = self._ncoef.reshape(Q)
+            self._rs = np.empty((Q, 9))
+            self._rs3 = self._rs.reshape(Q, 3, 3)
+            self._rh = np.empty((Q, 9))
+            self._rh3 = self._rh.reshape(Q, 3, 3)
+            self._mJ = np.empty((Q, 3, 3))
+            self._G_qw = G[P:, :, 3:]
         self._eye3 = np.eye(3)
         kin.frame_table()  # its check FK runs now, not in the middle of a solve
 
-    def _frames(self, table: np.ndarray | None) -> np.ndarray:
-        """(2K, 12) rows [R^T row-major, p] of the terms' frames then references, after
-        FK: gathered from the live frame ``table``, else copied frame by frame."""
+    def _load_frames(self, table: np.ndarray | None) -> None:
+        """Fill ``_F`` (2K, 12) with rows [R^T row-major, p] of the terms' frames, then of
+        their references, after FK: from the live frame ``table``, else frame by frame."""
         kin = self.kin
         if table is not None:
             pin.updateFramePlacements(kin.model, kin.data)
-            return table.take(self._fidx, axis=0)
+            table.take(self._fidx, axis=0, out=self._F)
+            return
         T = self._fallback_table
         for k, fid in enumerate(self._fallback_fids):
             M = pin.updateFramePlacement(kin.model, kin.data, fid)
             T[k, :9] = M.rotation.T.reshape(9)
             T[k, 9:] = M.translation
-        return T.take(self._fallback_idx, axis=0)
+        T.take(self._fallback_idx, axis=0, out=self._F)
 
     def evaluate(self, q_model: np.ndarray, jacobian: bool, target_R: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray | None]:
-        """FK (and joint Jacobians) at ``q_model`` (pinocchio order, rad); returns the term
-        values stacked (3K,: points, then rotations) and, if ``jacobian``, d values/dq
-        (3K, n). ``target_R``: (Q, 3, 3) the rotation terms' targets. The arrays are
-        reused by the next call."""
+        """FK (and joint Jacobians) at ``q_model`` (pinocchio order, rad).
+
+        Returns the term values stacked (3K + 1,: points, then rotations, then a constant
+        1) and, if ``jacobian``, d values/dq (3K, n) (without the constant). ``target_R``:
+        (Q, 3, 3) the rotation terms' targets. Both arrays are buffers that the next call
+        overwrites."""
         kin = self.kin
         table = kin.frame_table()  # before FK: its first call runs a check FK
         if jacobian:
             pin.computeJointJacobians(kin.model, kin.data, q_model)
         else:
             pin.forwardKinematics(kin.model, kin.data, q_model)
-        F = self._frames(table)
-        K, P, Q = self.K, self.P, self.Q
-        RT = F[:, :9].reshape(2 * K, 3, 3)  # R^T of the frames (K), then of the references
-        pos = F[:, 9:]
-        RfT, RrT = RT[:K], RT[K:]
-        val, G = self._val, self._G
-        if P:
-            RrTp = RrT[:P]
-            x = np.matmul(self._c_row, RfT[:P])[:, 0]  # (R_f c)^T
-            x += pos[:P]  # world points
-            np.matmul(RrTp, (x - pos[K:K + P])[:, :, None], out=val[:P])
+        self._load_frames(table)
+        if self.P:
+            x = self._x
+            np.matmul(self._c_row, self._RfT_p, out=self._x3)  # (R_f c)^T
+            x += self._pf_p  # world points
+            np.subtract(x, self._pr_p, out=self._d2)
+            np.matmul(self._RrT_p, self._d, out=self._val_p)
             if jacobian:
-                G[:P, :, :3] = RrTp
-                np.matmul(RrTp, x.dot(_NEG_SKEW).reshape(P, 3, 3), out=G[:P, :, 3:])
-        if Q:
-            RrTq = RrT[P:]
+                self._G_pv[...] = self._RrT_p
+                np.dot(x, _NEG_SKEW, out=self._xs)
+                np.matmul(self._RrT_p, self._xs3, out=self._G_pw)
+        if self.Q:
             # E = R_t R^T with R = R_ref^T R_f:  E = R_t R_f^T R_ref
-            E = np.matmul(np.matmul(target_R, RfT[P:]), RrTq.transpose(0, 2, 1))
-            r, coef, near_pi = _log3_batch(E.reshape(Q, 9).dot(_VEE_TRACE).tolist())
-            val[P:, :, 0] = r
+            E = self._E
+            np.matmul(target_R, self._RfT_q, out=self._tmp_q)
+            np.matmul(self._tmp_q, self._Rr_q, out=E)
+            np.dot(self._E9, _VEE_TRACE, out=self._vc)
+            near_pi = _log3_rows(self._vc.tolist(), self._r, self._ncoef1)
             if jacobian:
-                rS = r.dot(_NEG_SKEW).reshape(Q, 3, 3)  # -[r]x
-                # -Jlog3 = -I - [r]x / 2 - coef [r]x^2
-                mJ = np.matmul(rS, rS)
-                mJ *= coef
-                mJ -= 0.5 * rS
-                mJ += self._eye3
-                np.negative(mJ, out=mJ)
-                np.matmul(mJ, RrTq, out=G[P:, :, 3:])
+                # -Jlog3 = -I - [r]x / 2 - coef [r]x^2 = -I + rs / 2 - coef rs^2, rs = -[r]x
+                mJ = self._mJ
+                np.dot(self._r, _NEG_SKEW, out=self._rs)
+                np.dot(self._r, _HALF_NEG_SKEW, out=self._rh)
+                np.matmul(self._rs3, self._rs3, out=mJ)
+                mJ *= self._ncoef
+                mJ += self._rh3
+                mJ -= self._eye3
+                np.matmul(mJ, self._RrT_q, out=self._G_qw)
             for k in near_pi:  # pinocchio's exact branch
-                val[P + k, :, 0] = pin.log3(E[k])
+                Ek = E[k]
+                self._r[k] = pin.log3(Ek)
                 if jacobian:
-                    G[P + k, :, 3:] = -pin.Jlog3(E[k]).dot(RrTq[k])
-        values = val.reshape(3 * K)
+                    self._G_qw[k] = -pin.Jlog3(Ek).dot(self._RrT_q[k])
         if not jacobian:
-            return values, None
-        GJ = G.reshape(3 * K, 6).dot(kin.data.J)
+            return self.values, None
+        GJ = np.dot(self._G2, kin.data.J, out=self._GJ)
         GJ *= self._M
-        return values, GJ
+        return self.values, GJ

@@ -115,7 +115,8 @@ class Problem:
         self.sqrt_w = np.sqrt(np.concatenate(weights))
         self._sqrt_w_col = self.sqrt_w[:, None]
         self._last_q: np.ndarray | None = None
-        self._last_e = np.zeros(m)
+        self._last_t = np.zeros(0)
+        self._last_other: list[np.ndarray] = []
         self._compile(kin)
 
     def _compile(self, kin: RobotKinematics) -> None:
@@ -157,53 +158,63 @@ class Problem:
                 if len(kin.solver_cache) > 256:
                     kin.solver_cache.clear()
                 cached = kin.solver_cache[key] = _build_structure(kin, self.m, sig, terms)
-            self._batch, self._C = cached
-            self._Cw = self._sqrt_w_col * self._C
+            self._batch, C = cached
+            self._C_aug = np.concatenate((C, offset[:, None]), axis=1)  # e = C_aug [t; 1]
+            self._Cw_aug = self._sqrt_w_col * self._C_aug
+            self._Cw = np.ascontiguousarray(self._Cw_aug[:, :-1])
             self._target_R = np.array(targets) if targets else np.zeros((0, 3, 3))
-        self._offset = offset
         self._others = tuple(others)
         self._other_frames = tuple(sorted({f for obj, _ in others for f in obj.frames}))
 
     def _evaluate(self, q: np.ndarray, jacobian: bool) -> tuple[np.ndarray, np.ndarray | None]:
-        """(e, dr/dq or None) at q; keeps a copy of q and e for :meth:`errors`."""
+        """(r, dr/dq or None) at q, fresh arrays; keeps what :meth:`errors` needs."""
         A = None
         if self._batch is not None:
             t, T = self._batch.evaluate(q, jacobian, self._target_R)
-            e = self._C.dot(t)
-            e += self._offset
+            r = self._Cw_aug.dot(t)  # sqrt(w) (offset + C t)
             if jacobian:
                 A = self._Cw.dot(T)
+            self._last_t = t.copy()
         else:
-            e = self._offset.copy()
+            r = np.zeros(self.m)
             if jacobian:
                 A = np.zeros((self.m, self.n))
         if self._others:
             state = self.kin.state(q, jacobian, self._other_frames)
             sw = self._sqrt_w_col
+            e_other = []
             for obj, rows in self._others:
                 ek, Jk = obj.evaluate(state, jacobian)
-                e[rows] = ek
+                r[rows] = ek * self.sqrt_w[rows]
+                e_other.append(np.array(ek, dtype=float))
                 if jacobian:
                     np.multiply(sw[rows], Jk, out=A[rows])
+            self._last_other = e_other
         self._last_q = q.copy()
-        self._last_e = e
-        return e, A
+        return r, A
 
     def residual(self, q: np.ndarray) -> np.ndarray:
         """r(q), shape (m,), a fresh array."""
-        return self._evaluate(q, False)[0] * self.sqrt_w
+        return self._evaluate(q, False)[0]
 
     def residual_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(r(q), dr/dq), shapes (m,) and (m, n), fresh arrays."""
-        e, A = self._evaluate(q, True)
-        return e * self.sqrt_w, A
+        return self._evaluate(q, True)
+
+    def error_vector(self, q: np.ndarray) -> np.ndarray:
+        """Unweighted stacked error e(q) (m,), a fresh array (reuses the last evaluation
+        if it was at q)."""
+        if self._last_q is None or not np.array_equal(self._last_q, q):
+            self._evaluate(q, False)
+        e = self._C_aug.dot(self._last_t) if self._batch is not None else np.zeros(self.m)
+        for (_, rows), ek in zip(self._others, self._last_other, strict=True):
+            e[rows] = ek
+        return e
 
     def errors(self, q: np.ndarray) -> tuple[np.ndarray, ...]:
         """Unweighted error of every objective at q (copies)."""
-        if self._last_q is None or not np.array_equal(self._last_q, q):
-            self._evaluate(q, False)
-        e = self._last_e
-        return tuple(e[rows].copy() for _, rows in self._rows)
+        e = self.error_vector(q)
+        return tuple(e[rows] for _, rows in self._rows)
 
 
 def _build_structure(kin: RobotKinematics, m: int, sig: list[tuple[int, float, tuple]],
@@ -332,8 +343,9 @@ def _prepare(kin: RobotKinematics, q0: object, objectives, bounds) -> tuple:
 
 def _result(problem: Problem, q: np.ndarray, it: int, status: str, converged: bool,
             method: str) -> IKResult:
-    errors = problem.errors(q)  # also leaves the full error vector in problem._last_e
-    re = problem._last_e * problem.sqrt_w
+    e = problem.error_vector(q)
+    errors = tuple(e[rows] for _, rows in problem._rows)
+    re = e * problem.sqrt_w
     return IKResult(q_rad=problem.kin.from_model_q(q), weighted_error=math.sqrt(float(re.dot(re))),
                     iterations=it, status=status, converged=converged, method=method,
                     errors=errors)
