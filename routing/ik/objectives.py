@@ -18,7 +18,6 @@ error with respect to the model's joint vector (pinocchio order, see ``RobotKine
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -128,15 +127,22 @@ def _pose_error(p_target: np.ndarray, R_target: np.ndarray, p: np.ndarray, R: np
 # ---------------------------------------------------------------------------------------
 # objectives
 # ---------------------------------------------------------------------------------------
-class AffineTerms(NamedTuple):
+class AffineTerms:
     """An objective's error as an affine function of kinematic terms (the solvers' batched
     path): ``e = offset``, then ``e[row:row + 3] += coef * value(term)`` for every
     ``(row, coef, term)`` in ``terms`` (terms: :class:`routing.ik.model.PointTerm`,
     :class:`routing.ik.model.RotationErrorTerm`). Must give exactly :meth:`Objective.evaluate`'s
-    error (and so its Jacobian) on every row, whatever the weight."""
+    error (and so its Jacobian) on every row, whatever the weight. Treat as immutable
+    (objectives build a new one when their target changes); ``solver_info`` is the
+    solvers' cache of what they derive from it."""
 
-    offset: np.ndarray
-    terms: tuple[tuple[int, float, KinematicTerm], ...]
+    __slots__ = ("offset", "terms", "solver_info")
+
+    def __init__(self, offset: np.ndarray,
+                 terms: tuple[tuple[int, float, KinematicTerm], ...]) -> None:
+        self.offset = offset
+        self.terms = tuple(terms)
+        self.solver_info: object = None
 
 
 class Objective(ABC):

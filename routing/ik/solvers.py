@@ -21,6 +21,7 @@ residual (for "fast" and "slsqp" the best point found; DLS returns its last iter
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -31,7 +32,7 @@ from scipy.optimize import Bounds, minimize
 
 from routing.errors import IKError, choices
 from routing.ik.model import PointTerm, RobotKinematics, RotationErrorTerm, TermBatch
-from routing.ik.objectives import Objective
+from routing.ik.objectives import AffineTerms, Objective
 
 METHODS: tuple[str, ...] = ("fast", "slsqp", "dls")
 #: Default iteration limits per method (SLSQP: the authors' 1000).
@@ -83,35 +84,35 @@ class Problem:
             objectives = [objectives]
         if not isinstance(objectives, (list, tuple)) or not objectives:
             raise IKError("objectives: expected a non-empty list of Objective instances")
-        frames: set[str] = set()
         fids = kin.frame_ids
         self.objectives: tuple[Objective, ...] = tuple(objectives)
         rows: list[tuple[Objective, slice]] = []
         weights = []
         m = 0
         for k, obj in enumerate(self.objectives):
-            if not isinstance(obj, Objective):
-                raise IKError(f"objectives[{k}]: expected an Objective, got {type(obj).__name__}")
+            if type(obj) not in _OBJECTIVE_TYPES:
+                if not isinstance(obj, Objective):
+                    raise IKError(f"objectives[{k}]: expected an Objective, got "
+                                  f"{type(obj).__name__}")
+                _OBJECTIVE_TYPES.add(type(obj))
             for f in obj.frames:
-                if f not in frames:
-                    if f not in fids:
-                        raise IKError(
-                            f"objectives[{k}] ({obj.name}): frame {f!r} is not in the robot "
-                            f"model {kin.path.name}; {choices(fids)}"
-                        )
-                    frames.add(f)
+                if f not in fids:
+                    raise IKError(
+                        f"objectives[{k}] ({obj.name}): frame {f!r} is not in the robot "
+                        f"model {kin.path.name}; {choices(fids)}"
+                    )
             w = obj.weight
-            if w.shape != (obj.dim,):
-                raise IKError(f"objectives[{k}] ({obj.name}).weight: expected shape ({obj.dim},), "
+            d = obj.dim
+            if w.shape != (d,):
+                raise IKError(f"objectives[{k}] ({obj.name}).weight: expected shape ({d},), "
                               f"got {w.shape}")
-            rows.append((obj, slice(m, m + obj.dim)))
+            rows.append((obj, slice(m, m + d)))
             weights.append(w)
-            m += obj.dim
+            m += d
         self.kin = kin
         self.m = m
         self.n = kin.nq
         self._rows = tuple(rows)
-        self._frames = tuple(sorted(frames))
         self.sqrt_w = np.sqrt(np.concatenate(weights))
         self._sqrt_w_col = self.sqrt_w[:, None]
         self._last_q: np.ndarray | None = None
@@ -120,13 +121,13 @@ class Problem:
         self._compile(kin)
 
     def _compile(self, kin: RobotKinematics) -> None:
-        """Split the objectives into the batched part (e = offset + C t(q), t the stacked
+        """Split the objectives into the batched part (e = C_aug [t; 1], t the stacked
         kinematic terms; point terms with equal structure keys computed once) and the rest
         (evaluated one by one). The structure (TermBatch, C) is cached in
-        ``kin.solver_cache``; only offsets and rotation targets are read per problem."""
+        ``kin.solver_cache``; per problem only offsets and rotation targets are read."""
         offset = np.zeros(self.m)
-        sig: list[tuple[int, float, tuple]] = []
-        terms: list = []
+        parts: list[tuple[int, int]] = []
+        forms: list[tuple[int, AffineTerms]] = []
         targets: list[np.ndarray] = []
         others = []
         for k, (obj, rows) in enumerate(self._rows):
@@ -134,30 +135,21 @@ class Problem:
             if form is None:
                 others.append((obj, rows))
                 continue
-            off = form.offset
-            if not isinstance(off, np.ndarray) or off.shape != (obj.dim,):
-                raise IKError(f"objectives[{k}] ({obj.name}).affine_terms().offset: expected "
-                              f"an array of shape ({obj.dim},)")
-            offset[rows] = off
-            for row, coef, term in form.terms:
-                if type(term) is RotationErrorTerm:
-                    targets.append(term.target_R)
-                elif type(term) is not PointTerm:
-                    raise IKError(f"objectives[{k}] ({obj.name}).affine_terms(): expected "
-                                  f"PointTerm or RotationErrorTerm, got {type(term).__name__}")
-                if not (type(row) is int and 0 <= row <= obj.dim - 3):
-                    raise IKError(f"objectives[{k}] ({obj.name}).affine_terms(): term row "
-                                  f"{row!r} outside 0..{obj.dim - 3}")
-                sig.append((rows.start + row, coef, term.skey))
-                terms.append(term)
+            info = form.solver_info
+            if info is None:
+                info = form.solver_info = _form_info(k, obj, form)
+            offset[rows] = form.offset
+            parts.append((rows.start, info[0]))
+            forms.append((rows.start, form))
+            targets.extend(info[1])
         self._batch = None
-        if sig:
-            key = ("problem", self.m, tuple(sig))
+        if parts:
+            key = ("problem", self.m, tuple(parts))
             cached = kin.solver_cache.get(key)
             if cached is None:
                 if len(kin.solver_cache) > 256:
                     kin.solver_cache.clear()
-                cached = kin.solver_cache[key] = _build_structure(kin, self.m, sig, terms)
+                cached = kin.solver_cache[key] = _build_structure(kin, self.m, forms)
             self._batch, C = cached
             self._C_aug = np.concatenate((C, offset[:, None]), axis=1)  # e = C_aug [t; 1]
             self._Cw_aug = self._sqrt_w_col * self._C_aug
@@ -217,28 +209,61 @@ class Problem:
         return tuple(e[rows] for _, rows in self._rows)
 
 
-def _build_structure(kin: RobotKinematics, m: int, sig: list[tuple[int, float, tuple]],
-                     terms: list) -> tuple[TermBatch, np.ndarray]:
+#: Objective subclasses already checked by Problem (isinstance on an ABC is slow).
+_OBJECTIVE_TYPES: set[type] = set()
+#: structure of an AffineTerms (dim, ((row, coef, term structure key), ...)) -> small id
+_FORM_IDS: dict[tuple, int] = {}
+
+
+def _form_info(k: int, obj: Objective, form: AffineTerms) -> tuple[int, list[np.ndarray]]:
+    """Validate an objective's AffineTerms once; (structure id, rotation targets)."""
+    where = f"objectives[{k}] ({obj.name}).affine_terms()"
+    off = form.offset
+    if not isinstance(off, np.ndarray) or off.shape != (obj.dim,):
+        raise IKError(f"{where}.offset: expected an array of shape ({obj.dim},)")
+    sig, targets = [], []
+    for entry in form.terms:
+        if not (isinstance(entry, tuple) and len(entry) == 3):
+            raise IKError(f"{where}.terms: expected (row, coef, term) tuples, got {entry!r}")
+        row, coef, term = entry
+        if type(term) is RotationErrorTerm:
+            targets.append(term.target_R)
+        elif type(term) is not PointTerm:
+            raise IKError(f"{where}: expected PointTerm or RotationErrorTerm, got "
+                          f"{type(term).__name__}")
+        if not (type(row) is int and 0 <= row <= obj.dim - 3):
+            raise IKError(f"{where}: term row {row!r} outside 0..{obj.dim - 3}")
+        sig.append((row, float(coef), term.skey))
+    key = (obj.dim, tuple(sig))
+    fid = _FORM_IDS.get(key)
+    if fid is None:
+        fid = _FORM_IDS[key] = len(_FORM_IDS)
+    return fid, targets
+
+
+def _build_structure(kin: RobotKinematics, m: int, forms: list[tuple[int, AffineTerms]]
+                     ) -> tuple[TermBatch, np.ndarray]:
     """TermBatch of the distinct terms (points by structure key, then rotations in order)
-    and C (m, 3K) with e = offset + C t."""
+    and C (m, 3K) with e = offset + C t; ``forms``: (first row, AffineTerms)."""
     index: dict[tuple, int] = {}
     points: list[PointTerm] = []
     rotations: list[RotationErrorTerm] = []
-    slots: list[tuple[int, int]] = []  # (kind, i) of each entry of sig
-    for (_, _, skey), term in zip(sig, terms, strict=True):
-        if type(term) is PointTerm:
-            i = index.get(skey)
-            if i is None:
-                i = index[skey] = len(points)
-                points.append(term)
-            slots.append((0, i))
-        else:
-            slots.append((1, len(rotations)))
-            rotations.append(term)
+    entries: list[tuple[int, float, int, int]] = []  # (row, coef, kind, i)
+    for start, form in forms:
+        for row, coef, term in form.terms:
+            if type(term) is PointTerm:
+                i = index.get(term.skey)
+                if i is None:
+                    i = index[term.skey] = len(points)
+                    points.append(term)
+                entries.append((start + row, float(coef), 0, i))
+            else:
+                entries.append((start + row, float(coef), 1, len(rotations)))
+                rotations.append(term)
     P = len(points)
     C = np.zeros((m, 3 * (P + len(rotations))))
     eye = np.arange(3)
-    for (row, coef, _), (kind, i) in zip(sig, slots, strict=True):
+    for row, coef, kind, i in entries:
         C[row + eye, 3 * (i + kind * P) + eye] += coef
     batch = TermBatch(kin, [(t.frame, t.ref, t.point) for t in points],
                       [(t.frame, t.ref) for t in rotations])
@@ -248,6 +273,22 @@ def _build_structure(kin: RobotKinematics, m: int, sig: list[tuple[int, float, t
 # ---------------------------------------------------------------------------------------
 _posv = lapack.get_lapack_funcs("posv", (np.eye(2),))
 _nnz = np.count_nonzero  # much cheaper than ndarray.any() on small arrays
+
+
+@functools.cache
+def _eye(n: int) -> np.ndarray:
+    """Identity (n, n), shared: read only."""
+    out = np.eye(n)
+    out.flags.writeable = False
+    return out
+
+
+@functools.cache
+def _no_fixed(n: int) -> np.ndarray:
+    """All-False mask (n,), shared: read only."""
+    out = np.zeros(n, dtype=bool)
+    out.flags.writeable = False
+    return out
 
 
 def _clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -381,11 +422,11 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
     lam = LM_LAMBDA0 * scale
     lam_min = 1e-14 * scale
     nu = 2.0
-    eye = np.eye(n)
+    eye = _eye(n)
     S: np.ndarray | None = None  # second-order estimate (None: zero, Gauss-Newton)
     B = H  # model Hessian without damping: H + S
     mg = -g
-    no_fixed = np.zeros(n, dtype=bool)
+    no_fixed = _no_fixed(n)
     was_fixed = fixed = no_fixed
     # joints at a bound (kept up to date from the steps instead of recomputed)
     at_lo = q <= lo
