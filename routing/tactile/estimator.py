@@ -121,28 +121,42 @@ def _check_markers(m: Any, name: str) -> np.ndarray | None:
 
 
 def marker_shear_mm(markers_px: np.ndarray, markers_init_px: np.ndarray, mask: np.ndarray,
-                    params: TactileParams) -> np.ndarray:
+                    params: TactileParams, box: tuple[int, int, int, int] | None = None) -> np.ndarray:
     """Mean displacement (x, y), mm in the sensor frame, of the markers inside the dilated mask.
 
     Markers are (M, 2) pixel centroids (column, row) now and at rest; the mask is dilated
     by the closing size so that markers on the contact's rim count. (0, 0) when none.
+    ``box`` = (y0, y1, x0, x1) promises that the mask is zero outside it
+    (``Segmentation.box``): only the box grown by the dilation is dilated.
     """
     if markers_px.shape != markers_init_px.shape:
         raise TactileError(f"markers: {markers_px.shape} now vs {markers_init_px.shape} at rest; "
                            "expected the same (M, 2)")
     k = max(params.closing_size_px, 1)
     rows, cols = params.image_shape
-    dil = cv2.dilate(mask, _square(k))
+    if box is None:
+        y0, y1, x0, x1 = 0, rows, 0, cols
+    else:
+        reach = k // 2 + 1                   # the dilation reaches k // 2 pixels
+        y0, y1 = max(box[0] - reach, 0), min(box[1] + reach, rows)
+        x0, x1 = max(box[2] - reach, 0), min(box[3] + reach, cols)
+    if y1 <= y0 or x1 <= x0:
+        return np.zeros(2)
+    x0 = max(x1 - -(-(x1 - x0) // 16) * 16, 0)  # a width OpenCV dilates twice as fast
+    dil = np.zeros((rows, cols), np.uint8)
+    dil[y0:y1, x0:x1] = cv2.dilate(np.ascontiguousarray(mask[y0:y1, x0:x1]), _square(k))
     disp = markers_px - markers_init_px
     ok = np.isfinite(disp).all(axis=1)     # a lost marker (NaN) does not count
     if not ok.all():
         markers_px, disp = markers_px[ok], disp[ok]
-    rc = markers_px[:, ::-1].astype(np.intp)  # (row, col)
-    np.clip(rc, 0, [rows - 1, cols - 1], out=rc)
-    inside = dil[rc[:, 0], rc[:, 1]] != 0
-    if not inside.any():
+    rc = markers_px.astype(np.intp)        # (col, row), truncated
+    np.maximum(rc, 0, out=rc)
+    np.minimum(rc, (cols - 1, rows - 1), out=rc)
+    inside = dil[rc[:, 1], rc[:, 0]] != 0
+    n_in = int(np.count_nonzero(inside))
+    if n_in == 0:
         return np.zeros(2)
-    d_col, d_row = disp[inside].mean(axis=0)
+    d_col, d_row = (disp[inside].sum(axis=0) / n_in).tolist()
     # x = (0.5 - row / rows) * gel_x, y = (-0.5 + col / cols) * gel_y  (linear: means commute)
     return np.array([-d_row / rows * params.gel_size_m[0], d_col / cols * params.gel_size_m[1]]) * 1e3
 
@@ -222,8 +236,8 @@ class TactileEstimator:
         segs = [segment_contact(depths[k], prm) for k in (0, 1)]
         t_seg = time.perf_counter()
 
-        pts0 = depth_to_points(depths[0], segs[0].mask, prm)
-        pts1_s1 = depth_to_points(depths[1], segs[1].mask, prm)
+        pts0 = depth_to_points(depths[0], segs[0].mask, prm, box=segs[0].box)
+        pts1_s1 = depth_to_points(depths[1], segs[1].mask, prm, box=segs[1].box)
         pose_c = pose.copy()
         lo, hi = prm.gap_z_range_m
         pose_c[2, 3] = min(max(pose_c[2, 3], lo), hi)
@@ -235,7 +249,7 @@ class TactileEstimator:
             if marks[k] is None or marks[k][0] is None or marks[k][1] is None:
                 shear.append(None)
             else:
-                shear.append(marker_shear_mm(marks[k][0], marks[k][1], segs[k].mask, prm))
+                shear.append(marker_shear_mm(marks[k][0], marks[k][1], segs[k].mask, prm, box=segs[k].box))
         n_pts = (pts0.shape[0], pts1.shape[0])
         t_pts = time.perf_counter()
         stages = {"check": t_check - t_start, "segment": t_seg - t_check, "points_force_shear": t_pts - t_seg}
@@ -278,7 +292,8 @@ class TactileEstimator:
         prm = self.params
         notes = []
         for k, seg in enumerate(segs):
-            cover = float(np.count_nonzero(seg.mask)) / seg.mask.size
+            box = seg.box if seg.box is not None else (0, seg.mask.shape[0], 0, seg.mask.shape[1])
+            cover = float(np.count_nonzero(seg.mask[box[0]:box[1], box[2]:box[3]])) / seg.mask.size
             if cover > MAX_CONTACT_FRACTION:
                 return (f"sensor {k}: contact covers {cover:.0%} of the gel (> {MAX_CONTACT_FRACTION:.0%}): "
                         "saturated image or a flat object, not a cable")
@@ -302,7 +317,8 @@ class TactileEstimator:
             return (f"too little contact: {area:.2f} mm^2 (sensor 0: {pts0.shape[0]}, sensor 1: "
                     f"{pts1.shape[0]} points), need > {prm.min_contact_area_mm2} mm^2{extra}")
         ratios = []
-        for pts in (pts0, pts1, np.vstack([pts0, pts1])):
+        for k in range(3):
+            pts = (pts0, pts1)[k] if k < 2 else np.vstack([pts0, pts1])
             if pts.shape[0] > n_min:
                 ratios.append(elongation(pts))
                 if ratios[-1] > prm.min_elongation:
@@ -315,7 +331,7 @@ class TactileEstimator:
         """Mean depth of the (subsampled) contact pixels above the gel plane, mm."""
         if pts_own_frame.shape[0] == 0:
             return 0.0
-        mean_depth_mm = -float(pts_own_frame[:, 2].mean()) * 1e3
+        mean_depth_mm = -float(pts_own_frame[:, 2].sum()) / pts_own_frame.shape[0] * 1e3
         return mean_depth_mm - seg.plane_depth * self.params.depth_unit_m * 1e3
 
     def _fail(self, reason: str, t_start: float) -> TactileEstimate:

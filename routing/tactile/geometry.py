@@ -7,15 +7,13 @@ Pixel (row r, column c) with depth D is the point, in metres, in the sensor fram
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
 
 from routing.errors import TactileError
 from routing.tactile.params import TactileParams
-
-_EYE3 = np.eye(3)
-_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 @lru_cache(maxsize=16)
@@ -39,21 +37,32 @@ def pixel_to_sensor_xy(rows: np.ndarray, cols: np.ndarray, params: TactileParams
 
 
 def depth_to_points(depth: np.ndarray, mask: np.ndarray, params: TactileParams,
-                    stride: int | None = None) -> np.ndarray:
+                    stride: int | None = None, box: tuple[int, int, int, int] | None = None,
+                    ) -> np.ndarray:
     """Contact points (N, 3), m, in the sensor frame: pixels of ``mask`` every ``stride`` px.
 
     ``depth`` is the full-resolution depth image in depth units, ``mask`` a boolean (or
     non-zero) array of the same shape. ``stride`` defaults to ``params.point_stride_px``.
+    Pixels (row, col) with row and col multiples of the stride are used, in row-major
+    order. ``box`` = (y0, y1, x0, x1) promises that the mask is zero outside rows y0:y1
+    and columns x0:x1 (``Segmentation.box``); only that part is read.
     """
     s = params.point_stride_px if stride is None else int(stride)
     if depth.shape != tuple(params.image_shape) or mask.shape != depth.shape:
         raise TactileError(f"depth {depth.shape} and mask {mask.shape} must both be {params.image_shape}")
     xx, yy = _grid(tuple(params.image_shape), tuple(params.gel_size_m), s)
-    sel = mask[::s, ::s].astype(bool, copy=False)
+    if box is None:
+        r0 = c0 = 0
+        y1, x1 = depth.shape
+    else:
+        y0, y1, x0, x1 = box
+        r0, c0 = -(-y0 // s), -(-x0 // s)     # first grid row / column inside the box
+    sel = mask[r0 * s:y1:s, c0 * s:x1:s] != 0
+    r1, c1 = r0 + sel.shape[0], c0 + sel.shape[1]
     out = np.empty((int(np.count_nonzero(sel)), 3))
-    out[:, 0] = xx[sel]
-    out[:, 1] = yy[sel]
-    out[:, 2] = depth[::s, ::s][sel]
+    out[:, 0] = xx[r0:r1, c0:c1][sel]
+    out[:, 1] = yy[r0:r1, c0:c1][sel]
+    out[:, 2] = depth[r0 * s:y1:s, c0 * s:x1:s][sel]
     out[:, 2] *= -params.depth_unit_m
     return out
 
@@ -64,20 +73,29 @@ def transform_points(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
 
 
 def check_pose(pose: np.ndarray, name: str = "pose_1_in_0") -> np.ndarray:
-    """Validate a 4x4 rigid transform; return it as float64. Raises TactileError."""
+    """Validate a 4x4 rigid transform; return it as float64. Raises TactileError.
+
+    The rotation must satisfy |R R^T - I| <= 1e-3 elementwise and det R > 0; the last row
+    must be [0, 0, 0, 1] within 1e-9. Checked on Python floats (16 numbers).
+    """
     try:
         p = np.asarray(pose, dtype=float)
     except (TypeError, ValueError) as exc:
         raise TactileError(f"{name}: expected a 4x4 numeric matrix, got {type(pose).__name__}") from exc
     if p.shape != (4, 4):
         raise TactileError(f"{name}: expected shape (4, 4), got {p.shape}")
-    if not np.all(np.isfinite(p)):
+    rows = p.tolist()
+    if not all(math.isfinite(v) for row in rows for v in row):
         raise TactileError(f"{name}: contains NaN or inf")
-    r = p[:3, :3]
-    if float(np.abs(r @ r.T - _EYE3).max()) > 1e-3 or np.linalg.det(r) < 0:
+    r0, r1, r2 = (row[:3] for row in rows[:3])
+    dots = ((r0, r0, 1.0), (r1, r1, 1.0), (r2, r2, 1.0), (r0, r1, 0.0), (r0, r2, 0.0), (r1, r2, 0.0))
+    ortho = max(abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2] - want) for a, b, want in dots)
+    det = (r0[0] * (r1[1] * r2[2] - r1[2] * r2[1]) - r0[1] * (r1[0] * r2[2] - r1[2] * r2[0])
+           + r0[2] * (r1[0] * r2[1] - r1[1] * r2[0]))
+    if ortho > 1e-3 or det < 0:
         raise TactileError(f"{name}: the upper-left 3x3 block is not a rotation matrix")
-    if float(np.abs(p[3] - _LAST_ROW).max()) > 1e-9:
-        raise TactileError(f"{name}: last row must be [0, 0, 0, 1], got {p[3].tolist()}")
+    if max(abs(v - w) for v, w in zip(rows[3], (0.0, 0.0, 0.0, 1.0), strict=True)) > 1e-9:
+        raise TactileError(f"{name}: last row must be [0, 0, 0, 1], got {rows[3]}")
     return p
 
 
@@ -87,12 +105,11 @@ def pose_at_x0(axis: np.ndarray, point: np.ndarray) -> np.ndarray:
     px = 0, rx = 0, ry = -atan2(axis_z, hypot(axis_x, axis_y)), rz = atan2(axis_y, axis_x);
     the axis is taken with axis_x > 0. Metres and radians, sensor 0's frame.
     """
-    a = np.asarray(axis, dtype=float)
-    if a[0] < 0:
-        a = -a
-    p = np.asarray(point, dtype=float)
-    t = -p[0] / a[0] if abs(a[0]) > 1e-12 else 0.0
-    crossing = p + t * a
-    ry = -np.arctan2(a[2], np.hypot(a[0], a[1]))
-    rz = np.arctan2(a[1], a[0])
-    return np.array([0.0, crossing[1], crossing[2], 0.0, ry, rz])
+    ax, ay, az = np.asarray(axis, dtype=float).reshape(3).tolist()
+    if ax < 0:
+        ax, ay, az = -ax, -ay, -az
+    px, py, pz = np.asarray(point, dtype=float).reshape(3).tolist()
+    t = -px / ax if abs(ax) > 1e-12 else 0.0
+    ry = -math.atan2(az, math.hypot(ax, ay))
+    rz = math.atan2(ay, ax)
+    return np.array([0.0, py + t * ay, pz + t * az, 0.0, ry, rz])

@@ -19,16 +19,17 @@ bounding box of the points (the axis runs between the pads), 0 <= r <= max_radiu
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack
 from scipy.optimize import minimize
 
 from routing.errors import TactileError
 from routing.tactile.params import TactileParams
 
 N_THETA = 10  # psi(3), xi(3), r, delta_p(3)
-GN_PREDICTOR_STEPS = 1
 
 
 @dataclass(frozen=True)
@@ -44,52 +45,88 @@ class LineFit:
     success: bool
     message: str
     theta_mm: np.ndarray      # raw solution (mm units), for warm starts
-    precond: np.ndarray | None = None  # whitening matrix used (10, 10)
+    precond: np.ndarray | None = None  # whitening matrix used (10, 9): theta = theta0 + M z
 
 
-def _cost_and_grad(theta: np.ndarray, pts_t: np.ndarray, n0: int, params: TactileParams,
-                   ) -> tuple[float, np.ndarray]:
-    """Cost of eq. (3) and its gradient; ``pts_t`` is (3, n) in mm, sensor 1's from column n0.
+def _homogeneous_mm(points0: np.ndarray, points1: np.ndarray, scale: float) -> np.ndarray:
+    """(5, n) columns (x, y, z, 1, s) of both sensors' points times ``scale``; s = 1 for sensor 1."""
+    n0 = points0.shape[0]
+    q = np.empty((5, n0 + points1.shape[0]))
+    np.multiply(points0.T, scale, out=q[0:3, :n0])
+    np.multiply(points1.T, scale, out=q[0:3, n0:])
+    q[3] = 1.0
+    q[4, :n0] = 0.0
+    q[4, n0:] = 1.0
+    return q
 
-    Uses d_i^2 = |v_i|^2 - (v_i . psi)^2 / |psi|^2 with v_i = o_i - xi, which equals the
-    cross-product form of the paper; w_i = v_i - (v_i . psi) psi / |psi|^2 is the
-    perpendicular from the axis, and dd/dv = w/d, dd/dpsi = -(v . psi) w / (|psi|^2 d).
+
+def _perpendicular_map(theta: np.ndarray) -> np.ndarray:
+    """(6, 5) map T with T @ (x, y, z, 1, s)_i = (w_i, -t_i, -1, s_i) for the axis ``theta``.
+
+    v_i = o_i - xi = [I | -xi | delta_p] (x, y, z, 1, s)_i; w_i = (I - psi psi^T / |psi|^2) v_i
+    is the perpendicular from the axis to o_i and t_i = psi . v_i / |psi|^2. The last three
+    rows are the factors (-t, -1, s) of the residual derivatives (see :func:`_residuals`).
+    Built from Python floats: ten numbers, cheaper than numpy calls on tiny arrays.
     """
-    psi = theta[0:3]
-    r = theta[6]
-    dp = theta[7:10]
-    n = pts_t.shape[1]
-    v = pts_t - theta[3:6, None]
-    if n0 < n:
-        v[:, n0:] += dp[:, None]
-    pp = float(psi @ psi)
-    vp = psi @ v
-    t = vp / pp
-    w = v - psi[:, None] * t
-    d = np.sqrt(np.einsum("ij,ij->j", w, w)) + 1e-12
-    e = d - r
-    cost = 0.5 * float(e @ e) / n
-    py, pz = psi[1], psi[2]
-    cost += 0.5 * (params.w_radius * r * r + params.w_axis * (py * py + pz * pz)
-                   + params.w_delta_p * float(dp @ dp))
-    q = e / (n * d)
-    wq = w @ q
-    g = np.empty(N_THETA)
-    g[0:3] = -(w @ (q * t))
-    g[1] += params.w_axis * py
-    g[2] += params.w_axis * pz
-    g[3:6] = -wq
-    g[6] = -float(e.sum()) / n + params.w_radius * r
-    g[7:10] = (w[:, n0:] @ q[n0:]) if n0 < n else 0.0
-    g[7:10] += params.w_delta_p * dp
+    px, py, pz, xx, xy, xz, _, dx, dy, dz = theta.tolist()
+    k = 1.0 / (px * px + py * py + pz * pz)
+    ax, ay, az = px * k, py * k, pz * k
+    p00, p01, p02 = 1.0 - px * ax, -px * ay, -px * az
+    p11, p12, p22 = 1.0 - py * ay, -py * az, 1.0 - pz * az
+    return np.array([
+        [p00, p01, p02, -(p00 * xx + p01 * xy + p02 * xz), p00 * dx + p01 * dy + p02 * dz],
+        [p01, p11, p12, -(p01 * xx + p11 * xy + p12 * xz), p01 * dx + p11 * dy + p12 * dz],
+        [p02, p12, p22, -(p02 * xx + p12 * xy + p22 * xz), p02 * dx + p12 * dy + p22 * dz],
+        [-ax, -ay, -az, ax * xx + ay * xy + az * xz, -(ax * dx + ay * dy + az * dz)],
+        [0.0, 0.0, 0.0, -1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ])
+
+
+def _residuals(theta: np.ndarray, q_pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rows (w, -t, -1, s) as (6, n), d, e = d - r) for ``q_pts`` from :func:`_homogeneous_mm`.
+
+    d_i = |w_i| is the distance of o_i from the axis (the paper's |(o_i - xi) x psi| / |psi|).
+    Its derivatives are dd/dpsi = -t w / d, dd/dxi = -w / d and dd/ddelta_p = s w / d: the
+    perpendicular direction times the rows (-t, -1, s).
+    """
+    big = _perpendicular_map(theta) @ q_pts
+    w = big[0:3]
+    d = np.sqrt(np.einsum("ij,ij->j", w, w))
+    d += 1e-12
+    return big, d, d - theta[6]
+
+
+def _reg10(params: TactileParams) -> np.ndarray:
+    """Diagonal of W_r over theta (psi, xi, r, delta_p), 1/mm^2."""
+    wa, wr, wd = params.w_axis, params.w_radius, params.w_delta_p
+    return np.array([0.0, wa, wa, 0.0, 0.0, 0.0, wr, wd, wd, wd])
+
+
+#: theta indices of the (psi, xi, delta_p) derivatives, in the order of ``sums.T.ravel()``.
+_NOT_R = np.array([0, 1, 2, 3, 4, 5, 7, 8, 9])
+
+
+def _cost_and_grad(theta: np.ndarray, q_pts: np.ndarray, reg10: np.ndarray) -> tuple[float, np.ndarray]:
+    """Cost of eq. (3) and its analytic gradient at ``theta`` (mm units, ``q_pts`` (5, n))."""
+    big, d, e = _residuals(theta, q_pts)
+    n = e.size
+    q = e / d
+    q *= 1.0 / n
+    sums = big[0:3] @ (big[3:6] * q).T    # [k, j]: sum_i q_i w_ki (-t, -1, s)_ji
+    g = reg10 * theta
+    g[_NOT_R] += sums.T.ravel()
+    g[6] -= float(e.sum()) / n
+    cost = 0.5 * (float(e @ e) / n + float(reg10 @ (theta * theta)))
     return cost, g
 
 
 def line_fit_cost(theta_mm: np.ndarray, points0_mm: np.ndarray, points1_mm: np.ndarray,
                   params: TactileParams) -> tuple[float, np.ndarray]:
     """Cost of eq. (3) and its analytic gradient at ``theta_mm`` (mm units); for tests."""
-    pts_t = np.ascontiguousarray(np.vstack([points0_mm, points1_mm]).T)
-    return _cost_and_grad(np.asarray(theta_mm, dtype=float), pts_t, points0_mm.shape[0], params)
+    q_pts = _homogeneous_mm(np.asarray(points0_mm, float).reshape(-1, 3),
+                            np.asarray(points1_mm, float).reshape(-1, 3), 1.0)
+    return _cost_and_grad(np.asarray(theta_mm, dtype=float), q_pts, _reg10(params))
 
 
 def initial_theta_mm(points0_mm: np.ndarray, points1_mm: np.ndarray) -> np.ndarray:
@@ -105,123 +142,159 @@ def initial_theta_mm(points0_mm: np.ndarray, points1_mm: np.ndarray) -> np.ndarr
     return theta
 
 
-def _jacobian(theta: np.ndarray, pts_t: np.ndarray, n0: int) -> tuple[np.ndarray, np.ndarray]:
-    """(n, 10) Jacobian of the residuals e_i = d_i - r w.r.t. theta, and e (mm units)."""
-    psi = theta[0:3]
-    n = pts_t.shape[1]
-    v = pts_t - theta[3:6, None]
-    if n0 < n:
-        v[:, n0:] += theta[7:10, None]
-    t = (psi @ v) / float(psi @ psi)
-    w = v - psi[:, None] * t
-    d = np.sqrt(np.einsum("ij,ij->j", w, w)) + 1e-12
-    wd = (w / d).T
-    jac = np.zeros((n, N_THETA))
-    jac[:, 0:3] = -wd * t[:, None]
-    jac[:, 3:6] = -wd
-    jac[:, 6] = -1.0
-    jac[n0:, 7:10] = wd[n0:]
-    return jac, d - theta[6]
+#: Variables solved for: all but xi_x, which eq. (3) fixes at the points' mean x (the
+#: constraint is eliminated exactly rather than passed to SLSQP as an equality).
+_FREE = np.array([0, 1, 2, 4, 5, 6, 7, 8, 9])
+#: theta = theta0 + _SELECT @ theta_free_step: the free variables into the full vector.
+_SELECT = np.eye(N_THETA)[:, _FREE]
+#: At most this many Gauss-Newton steps move a warm start before SLSQP; they stop once
+#: the decrease they predict is below GN_STOP_FTOL times SLSQP's tolerance on the cost.
+GN_PREDICTOR_STEPS = 4
+GN_STOP_FTOL = 0.3
+# Rows of the (10, n) Jacobian built in _gauss_newton_model: (w/d)_k * (-t, -1, s) for
+# k = x, y, z, i.e. d/d(psi_x, xi_x, dp_x, psi_y, xi_y, dp_y, psi_z, xi_z, dp_z), then r.
+# _GN_ROWS picks them in the order of _FREE.
+_GN_ROWS = np.array([0, 3, 6, 4, 7, 9, 2, 5, 8])
+_GN_IX = np.ix_(_GN_ROWS, _GN_ROWS)
+# Bound rows: theta[_LO_IDX] >= lo and theta[_HI_IDX] <= hi are the finite bounds.
+_LO_IDX = np.array([0, 2, 4, 5, 6, 7, 8, 9])
+_HI_IDX = np.array([2, 4, 5, 6, 7, 8, 9])
+#: (15, 10): _BOUND_ROWS @ theta >= (lo[_LO_IDX], -hi[_HI_IDX]) is the box.
+_BOUND_ROWS = np.vstack([np.eye(N_THETA)[_LO_IDX], -np.eye(N_THETA)[_HI_IDX]])
 
 
-def _gauss_newton_model(theta: np.ndarray, pts_t: np.ndarray, n0: int, params: TactileParams,
+def _gauss_newton_model(theta: np.ndarray, q_pts: np.ndarray, reg9: np.ndarray, h_add: np.ndarray,
                         ) -> tuple[np.ndarray, np.ndarray, float]:
-    """(M, z_step, f0): whitening M with M^T H M ~ I, the Gauss-Newton step in z, the cost.
+    """(H, g, f) at ``theta`` over the free variables ``_FREE``: Gauss-Newton Hessian, gradient, cost.
 
-    H is the Gauss-Newton Hessian of the cost plus the outer products of the constraint
-    normals. SLSQP starts its quasi-Newton Hessian from the identity at every call;
-    solving for z with theta = theta0 + M z makes that start nearly exact, so a warm-started
-    fit converges in a few iterations instead of tens (the r / xi_z / delta_z valley is
-    flat). ``z_step = -M^T grad`` is the Gauss-Newton step in those variables.
+    H = J^T J / n + ``h_add`` (W_r and 1e-8 on the diagonal) + c c^T with c = (2 psi, 0)
+    the normal of ||psi||^2 = 1 (so that H is positive definite along the direction the
+    constraint fixes), J the Jacobian of the residuals e_i = d_i - r; g = J^T e / n + W_r
+    theta is the exact gradient and f the cost. Millimetres.
     """
-    jac, e = _jacobian(theta, pts_t, n0)
-    n = pts_t.shape[1]
-    h = jac.T @ jac / n
-    reg = np.zeros(N_THETA)
-    reg[6] = params.w_radius
-    reg[1] = reg[2] = params.w_axis
-    reg[7:10] = params.w_delta_p
-    h[np.diag_indices(N_THETA)] += reg + 1e-8
-    grad = jac.T @ e / n + reg * theta
-    f0 = 0.5 * float(e @ e) / n + 0.5 * float(reg @ (theta * theta))
-    g1 = np.zeros(N_THETA)
-    g1[0:3] = 2.0 * theta[0:3]
-    h += np.outer(g1, g1)
-    h[3, 3] += 1.0
-    try:
-        low = np.linalg.cholesky(h)
-    except np.linalg.LinAlgError:
-        return np.eye(N_THETA), np.zeros(N_THETA), f0
-    m = np.linalg.inv(low).T
-    return m, -(m.T @ grad), f0
+    big, d, e = _residuals(theta, q_pts)
+    n = e.size
+    x = np.empty((10, n))
+    np.multiply((big[0:3] / d)[:, None, :], big[None, 3:6, :], out=x[0:9].reshape(3, 3, n))
+    x[9] = -1.0
+    h = (x @ x.T)[_GN_IX]
+    h *= 1.0 / n
+    h += h_add
+    c = theta[0:3] * 2.0
+    h[0:3, 0:3] += c[:, None] * c
+    th9 = theta[_FREE]
+    g = (x @ e)[_GN_ROWS]
+    g *= 1.0 / n
+    g += reg9 * th9
+    f = 0.5 * (float(e @ e) / n + float(reg9 @ (th9 * th9)))
+    return h, g, f
+
+
+def _cholesky(h: np.ndarray) -> np.ndarray | None:
+    """Lower Cholesky factor of a symmetric positive definite matrix, None if it is not (LAPACK)."""
+    low, info = lapack.dpotrf(h, lower=1, clean=1)
+    return low if info == 0 else None
 
 
 def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams,
              theta0_mm: np.ndarray | None = None, max_iter: int = 100,
-             precondition: bool | np.ndarray = True, ftol: float = 1e-6) -> LineFit:
+             precondition: bool = True, ftol: float = 1e-6) -> LineFit:
     """Solve eq. (3) by SLSQP with the analytic gradient.
 
     ``points0_m`` (N0, 3) and ``points1_m`` (N1, 3) are contact points in sensor 0's frame
     (sensor 1's already moved by the hand-FK pose); either may be empty but not both.
-    ``theta0_mm`` warm-starts (e.g. the previous frame's ``theta_mm``). ``precondition``
-    solves in Gauss-Newton-whitened variables (same optimum, far fewer iterations); an
-    array passes the whitening matrix of a previous fit (``LineFit.precond``) to reuse.
+    ``theta0_mm`` warm-starts (e.g. the previous frame's ``theta_mm``): the previous line is
+    slid along itself to x = mean x and moved by up to ``GN_PREDICTOR_STEPS`` projected
+    Gauss-Newton steps. ``precondition`` solves in Gauss-Newton-whitened variables (same
+    optimum, far fewer iterations). ``ftol`` is SLSQP's tolerance on the cost (mm^2).
     """
-    p0 = np.asarray(points0_m, dtype=float).reshape(-1, 3) * 1e3
-    p1 = np.asarray(points1_m, dtype=float).reshape(-1, 3) * 1e3
-    pts = np.vstack([p0, p1])
-    n0 = p0.shape[0]
-    if pts.shape[0] < 3:
-        raise TactileError(f"fit_line: {pts.shape[0]} contact points, needs at least 3")
-    mean_x = float(pts[:, 0].mean())
+    p0 = np.asarray(points0_m, dtype=float).reshape(-1, 3)
+    p1 = np.asarray(points1_m, dtype=float).reshape(-1, 3)
+    n = p0.shape[0] + p1.shape[0]
+    if n < 3:
+        raise TactileError(f"fit_line: {n} contact points, needs at least 3")
+    q_pts = _homogeneous_mm(p0, p1, 1e3)
+    xyz = q_pts[0:3]
+    mean_x = float(xyz[0].sum()) / n
+    _, ymin, zmin = xyz.min(axis=1).tolist()
+    _, ymax, zmax = xyz.max(axis=1).tolist()
     bx, by, bz = (b * 1e3 for b in params.delta_p_bounds_m)
     # psi_x <= 1 and |psi_y| <= 1 follow from ||psi|| = 1; as explicit bounds they would be
     # active at psi = (1, 0, 0) and stall the SQP step there.
-    lo = np.array([0.5, -np.inf, -0.2, -np.inf, pts[:, 1].min(), pts[:, 2].min(), 0.0, -bx, -by, 0.0])
-    hi = np.array([np.inf, np.inf, 0.2, np.inf, pts[:, 1].max(), pts[:, 2].max(),
-                   params.max_radius_m * 1e3, bx, by, bz])
-    theta0 = initial_theta_mm(p0, p1) if theta0_mm is None else np.asarray(theta0_mm, dtype=float)
-    theta0 = np.clip(theta0, lo, hi)
-    theta0[3] = mean_x
-    pts_t = np.ascontiguousarray(pts.T)
-    if isinstance(precondition, np.ndarray):
-        m = precondition
-    elif precondition:
-        m, z_step, f0 = _gauss_newton_model(theta0, pts_t, n0, params)
-        # Gauss-Newton predictor from the warm start, projected onto the constraints;
-        # taken only when the model predicts a modest decrease (a trust-region guard).
-        for _ in range(GN_PREDICTOR_STEPS if theta0_mm is not None else 0):
-            if not 0.5 * float(z_step @ z_step) < 0.5 * f0:
-                break
-            t = theta0 + m @ z_step
-            t[0:3] /= np.linalg.norm(t[0:3])
-            t[3] = mean_x
-            theta0 = np.clip(t, lo, hi)
-            m, z_step, f0 = _gauss_newton_model(theta0, pts_t, n0, params)
+    lo = np.array([0.5, -np.inf, -0.2, -np.inf, ymin, zmin, 0.0, -bx, -by, 0.0])
+    hi = np.array([np.inf, np.inf, 0.2, np.inf, ymax, zmax, params.max_radius_m * 1e3, bx, by, bz])
+    if theta0_mm is None:
+        theta0 = initial_theta_mm(p0 * 1e3, p1 * 1e3)
     else:
-        m = np.eye(N_THETA)
-    has_lo = np.flatnonzero(np.isfinite(lo))
-    has_hi = np.flatnonzero(np.isfinite(hi))
-    a_ineq = np.vstack([m[has_lo], -m[has_hi]])
-    b_ineq = np.concatenate([lo[has_lo] - theta0[has_lo], theta0[has_hi] - hi[has_hi]])
+        theta0 = np.array(theta0_mm, dtype=float)
+        if theta0[0] > 1e-6:  # the same line, through its point at x = mean x
+            theta0[3:6] += (mean_x - theta0[3]) / theta0[0] * theta0[0:3]
+    theta0 = np.minimum(np.maximum(theta0, lo), hi)
+    theta0[3] = mean_x
+    reg10 = _reg10(params)
+    reg9 = reg10[_FREE]
+    h_add = np.diag(reg9 + 1e-8)
+    low = None
+    f0 = g0 = None
+    if precondition:
+        h, g0, f0 = _gauss_newton_model(theta0, q_pts, reg9, h_add)
+        low = _cholesky(h)
+        lo9, hi9 = lo[_FREE], hi[_FREE]
+        # Gauss-Newton steps with the Hessian of the start kept fixed (a chord method: the
+        # warm start is close, so H barely changes; each step costs one gradient)
+        for _ in range(GN_PREDICTOR_STEPS if theta0_mm is not None and low is not None else 0):
+            step = lapack.dpotrs(low, g0, lower=1)[0]
+            np.negative(step, out=step)
+            th9 = theta0[_FREE]
+            on_lo, on_hi = th9 <= lo9, th9 >= hi9
+            if on_lo.any() or on_hi.any():
+                # variables on a bound the step pushes against stay there (projected Newton)
+                stuck = (on_lo & (step < 0.0)) | (on_hi & (step > 0.0))
+                if stuck.all():
+                    break
+                if stuck.any():
+                    free = ~stuck
+                    step = np.zeros(9)
+                    step[free] = -np.linalg.solve(h[np.ix_(free, free)], g0[free])
+            decrease = -0.5 * float(g0 @ step)   # predicted by the quadratic model
+            # converged (SLSQP then stops at its first iteration), or a step predicting more
+            # than half the cost (a trust-region guard): not taken
+            if not GN_STOP_FTOL * ftol <= decrease < 0.5 * f0:
+                break
+            t = theta0 + _SELECT @ step
+            t[0:3] *= 1.0 / math.sqrt(float(t[0:3] @ t[0:3]))
+            t = np.minimum(np.maximum(t, lo), hi)
+            f_t, g_t = _cost_and_grad(t, q_pts, reg10)
+            if not f_t < f0:                   # no decrease: keep the previous point
+                break
+            theta0, g0, f0 = t, g_t[_FREE], f_t
+    m = np.zeros((N_THETA, 9))
+    if low is not None:
+        m[_FREE] = lapack.dtrtri(low, lower=1)[0].T   # M = L^-T: M^T H M = I
+    else:
+        m[_FREE] = np.eye(9)
+        f0 = None
+    # the box as linear inequalities in z: _BOUND_ROWS (theta0 + M z) >= limits
+    a_ineq = _BOUND_ROWS @ m
+    b_ineq = np.concatenate((lo[_LO_IDX], -hi[_HI_IDX])) - _BOUND_ROWS @ theta0
+    mt = np.ascontiguousarray(m.T)
+    grad0 = None if f0 is None else m[_FREE].T @ g0   # the model's exact gradient at z = 0
 
     def fun(z: np.ndarray) -> tuple[float, np.ndarray]:
-        c, g = _cost_and_grad(theta0 + m @ z, pts_t, n0, params)
-        return c, m.T @ g
+        if grad0 is not None and not z.any():
+            return f0, grad0.copy()
+        c, g = _cost_and_grad(theta0 + m @ z, q_pts, reg10)
+        return c, mt @ g
 
-    m_top = m[0:4]
-    t_top = theta0[0:4]
-    eq_j = np.empty((2, N_THETA))
-    eq_j[1] = m[3]                       # d(xi_x)/dz
+    m_psi = m[0:3]
+    psi0 = theta0[0:3]
 
     def eq(z: np.ndarray) -> np.ndarray:
-        t = t_top + m_top @ z
-        return np.array([t[0:3] @ t[0:3] - 1.0, t[3] - mean_x])
+        psi = psi0 + m_psi @ z
+        return np.array([psi @ psi - 1.0])
 
     def eq_jac(z: np.ndarray) -> np.ndarray:
-        psi = t_top[0:3] + m_top[0:3] @ z
-        eq_j[0] = (2.0 * psi) @ m_top[0:3]
-        return eq_j
+        return ((2.0 * (psi0 + m_psi @ z)) @ m_psi)[None, :]
 
     def ineq(z: np.ndarray) -> np.ndarray:
         return a_ineq @ z - b_ineq
@@ -230,10 +303,10 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
         {"type": "eq", "fun": eq, "jac": eq_jac},
         {"type": "ineq", "fun": ineq, "jac": lambda z: a_ineq},
     )
-    res = minimize(fun, np.zeros(N_THETA), jac=True, method="SLSQP", constraints=constraints,
+    res = minimize(fun, np.zeros(9), jac=True, method="SLSQP", constraints=constraints,
                    options={"ftol": ftol, "maxiter": max_iter})
-    theta = np.clip(theta0 + m @ np.asarray(res.x, dtype=float), lo, hi)
-    psi = theta[0:3] / np.linalg.norm(theta[0:3])
+    theta = np.minimum(np.maximum(theta0 + m @ res.x, lo), hi)
+    psi = theta[0:3] * (1.0 / math.sqrt(float(theta[0:3] @ theta[0:3])))
     if psi[0] < 0:
         psi = -psi
     return LineFit(axis=psi, point=theta[3:6] * 1e-3, radius_m=float(theta[6]) * 1e-3,
@@ -260,10 +333,34 @@ def pca_line(points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def elongation(points: np.ndarray) -> float:
-    """Ratio of the largest to the second PCA eigenvalue of (N, 3) points (0 if < 3 points)."""
+    """Ratio of the largest to the second PCA eigenvalue of (N, 3) points (0 if < 3 points).
+
+    The eigenvalues of the 3x3 scatter matrix in closed form (trigonometric solution of
+    the characteristic cubic), on Python floats.
+    """
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     if pts.shape[0] < 3:
         return 0.0
-    c = pts - pts.mean(axis=0)
-    ev = np.linalg.eigvalsh(c.T @ c)
+    c = pts - pts.sum(axis=0) / pts.shape[0]
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = (c.T @ c).tolist()
+    ev = _sym3_eigenvalues(a00, a11, a22, a01, a02, a12)
     return float(ev[2] / ev[1]) if ev[1] > 0 else float("inf")
+
+
+def _sym3_eigenvalues(a00: float, a11: float, a22: float, a01: float, a02: float, a12: float,
+                      ) -> tuple[float, float, float]:
+    """Ascending eigenvalues of a symmetric 3x3 matrix (closed form)."""
+    off = a01 * a01 + a02 * a02 + a12 * a12
+    q = (a00 + a11 + a22) / 3.0
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p = math.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) / 6.0)
+    if p == 0.0:
+        return q, q, q
+    # det(B / p) / 2 = cos(3 phi)
+    det = (b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
+           + a02 * (a01 * a12 - b11 * a02))
+    half = max(-1.0, min(1.0, det / (2.0 * p * p * p)))
+    phi = math.acos(half) / 3.0
+    big = q + 2.0 * p * math.cos(phi)
+    small = q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+    return small, 3.0 * q - big - small, big

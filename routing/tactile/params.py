@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass, fields
+from functools import cached_property
 
 import numpy as np
 
@@ -109,24 +110,24 @@ class TactileParams:
         if self.bottom_band_m >= self.gel_size_m[0]:
             raise bad("bottom_band_m", f"less than the gel length {self.gel_size_m[0]} m")
 
-    # Derived quantities -------------------------------------------------------------
-    @property
+    # Derived quantities (computed once: the dataclass is frozen) ---------------------
+    @cached_property
     def pixel_area_mm2(self) -> float:
         """Area of one full-resolution pixel on the gel, mm^2."""
         rows, cols = self.image_shape
         return (self.gel_size_m[0] * 1e3 / rows) * (self.gel_size_m[1] * 1e3 / cols)
 
-    @property
+    @cached_property
     def pixel_pitch_mm(self) -> float:
         """Mean side of one pixel on the gel, mm."""
         return math.sqrt(self.pixel_area_mm2)
 
-    @property
+    @cached_property
     def min_region_area_px(self) -> int:
         """``min_region_area_mm2`` in full-resolution pixels."""
         return int(round(self.min_region_area_mm2 / self.pixel_area_mm2))
 
-    @property
+    @cached_property
     def closing_size_px(self) -> int:
         """``closing_size_mm`` in pixels, rounded to the nearest odd number (0 = no closing).
 
@@ -137,12 +138,12 @@ class TactileParams:
         k = self.closing_size_mm / self.pixel_pitch_mm
         return 0 if k < 1 else int(2 * np.floor(k / 2) + 1)
 
-    @property
+    @cached_property
     def bottom_band_px(self) -> int:
         """``bottom_band_m`` in image rows."""
         return int(round(self.bottom_band_m / self.gel_size_m[0] * self.image_shape[0]))
 
-    @property
+    @cached_property
     def min_contact_points(self) -> float:
         """``min_contact_area_mm2`` as a number of subsampled contact points."""
         return self.min_contact_area_mm2 / (self.pixel_area_mm2 * self.point_stride_px**2)

@@ -14,6 +14,7 @@ estimate within the 2 ms budget.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -79,35 +80,56 @@ def fit_gmm_1d(values: np.ndarray, init: Gmm1d | None = None, max_iter: int = 10
         v = np.maximum(init.sigmas.astype(float) ** 2, var_floor)
     else:
         w, m, v = _otsu_init(cnt, c, var_floor)
+    # EM on the histogram: (2, bins) responsibilities, moments by one product with
+    # [1, c - c_ref, (c - c_ref)^2] (centred so that E[c^2] - m^2 keeps its digits)
+    c_ref = float(c[cnt.argmax()])
+    cs = c - c_ref
+    basis = np.empty((cs.size, 3))
+    basis[:, 0] = 1.0
+    basis[:, 1] = cs
+    np.multiply(cs, cs, out=basis[:, 2])
+    w0, w1 = (float(x) for x in w)
+    m0, m1 = (float(x) - c_ref for x in m)
+    v0, v1 = (float(x) for x in v)
     prev = -np.inf
     ll = float("nan") if threshold_rule is not None else -np.inf
     it = 0
     prev_thr = np.inf
+    two_pi = 2.0 * math.pi
     for it in range(1, max_iter + 1):  # noqa: B007 - it is reported
-        diff = c - m[:, None]
+        prm = np.array([[m0, -0.5 / v0, w0 / math.sqrt(two_pi * v0)],
+                        [m1, -0.5 / v1, w1 / math.sqrt(two_pi * v1)]])
+        p = cs - prm[:, 0:1]
+        p *= p
+        p *= prm[:, 1:2]
         # the exponent is clipped at -300 so that far tails never produce subnormal floats,
         # whose arithmetic is ~100x slower; exp(-300) is already negligible
-        expo = np.maximum((-0.5 / v)[:, None] * diff * diff, -300.0)
-        p = (w / np.sqrt(2.0 * np.pi * v))[:, None] * np.exp(expo)
-        s = p.sum(axis=0) + 1e-300
+        np.maximum(p, -300.0, out=p)
+        np.exp(p, out=p)
+        p *= prm[:, 2:3]
+        s = p[0] + p[1]
+        s += 1e-300
         if threshold_rule is None:
             ll = float(cnt @ np.log(s)) / n
-        resp = p * (cnt / s)
-        nk = resp.sum(axis=1) + 1e-12
-        w = nk / n
-        m = (resp @ c) / nk
-        diff = c - m[:, None]
-        v = np.maximum(np.einsum("ij,ij->i", resp, diff * diff) / nk, var_floor)
+        p *= cnt / s
+        (n0, s0, q0), (n1, s1, q1) = (p @ basis).tolist()
+        n0 += 1e-12
+        n1 += 1e-12
+        w0, w1 = n0 / n, n1 / n
+        m0, m1 = s0 / n0, s1 / n1
+        v0 = max(q0 / n0 - m0 * m0, var_floor)
+        v1 = max(q1 / n1 - m1 * m1, var_floor)
         if threshold_rule is not None:
-            b = 0 if w[0] >= w[1] else 1
-            thr = m[b] + max(threshold_rule[0] * np.sqrt(v[b]), threshold_rule[1])
+            mb, vb = (m0, v0) if w0 >= w1 else (m1, v1)
+            thr = mb + max(threshold_rule[0] * math.sqrt(vb), threshold_rule[1])
             if abs(thr - prev_thr) < tol:
                 break
             prev_thr = thr
         elif ll - prev < tol:
             break
         prev = ll
-    return Gmm1d(weights=w, means=m, sigmas=np.sqrt(v), n_iter=it, log_likelihood=ll)
+    return Gmm1d(weights=np.array([w0, w1]), means=np.array([m0 + c_ref, m1 + c_ref]),
+                 sigmas=np.sqrt([v0, v1]), n_iter=it, log_likelihood=ll)
 
 
 def _otsu_init(cnt: np.ndarray, c: np.ndarray, var_floor: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -137,6 +159,8 @@ class Segmentation:
     threshold: float
     plane_depth: float
     gmm: Gmm1d | None
+    #: (y0, y1, x0, x1): the mask is zero outside rows y0:y1, columns x0:x1 (None: empty)
+    box: tuple[int, int, int, int] | None = None
 
 
 def contact_threshold(depth: np.ndarray, params: TactileParams,
@@ -157,21 +181,44 @@ def _square(k: int) -> np.ndarray:
     return np.ones((k, k), np.uint8)
 
 
-def clean_mask(raw: np.ndarray, params: TactileParams) -> np.ndarray:
-    """Remove small connected regions (8-connectivity), close, and clear the bottom band.
+#: Crops are widened to a multiple of this many columns: OpenCV's vectorised morphology
+#: and labelling run about twice as fast on such widths as on odd ones.
+_CROP_WIDTH_MULTIPLE = 16
 
-    The connected components are computed on the bounding box of the foreground padded
-    by the closing size (pixels farther away are zero before and after), which gives the
-    same mask as processing the whole image at a fraction of the cost.
-    """
+
+def _foreground_box(raw: np.ndarray, pad: int) -> tuple[int, int, int, int] | None:
+    """(y0, y1, x0, x1) of the foreground's bounding box padded by ``pad``, width aligned; None if empty."""
     x, y, w, h = cv2.boundingRect(raw)
     if w == 0 or h == 0:
-        return np.zeros_like(raw)
-    k = params.closing_size_px
-    pad = k + 1
+        return None
     rows, cols = raw.shape
     y0, y1 = max(y - pad, 0), min(y + h + pad, rows)
     x0, x1 = max(x - pad, 0), min(x + w + pad, cols)
+    width = min(-(-(x1 - x0) // _CROP_WIDTH_MULTIPLE) * _CROP_WIDTH_MULTIPLE, cols)
+    x1 = min(x0 + width, cols)
+    return y0, y1, x1 - width, x1
+
+
+def clean_mask(raw: np.ndarray, params: TactileParams) -> np.ndarray:
+    """Remove small connected regions (8-connectivity), close, and clear the bottom band.
+
+    The work is done on the bounding box of the foreground padded by more than the closing
+    size (pixels farther away are zero before and after, and the closing cannot reach past
+    the pad), which gives the same mask as processing the whole image at a fraction of
+    the cost.
+    """
+    return _clean_mask_box(raw, params)[0]
+
+
+def _clean_mask_box(raw: np.ndarray, params: TactileParams,
+                    ) -> tuple[np.ndarray, tuple[int, int, int, int] | None]:
+    """:func:`clean_mask` and the (y0, y1, x0, x1) box outside which the mask is zero."""
+    k = params.closing_size_px
+    box = _foreground_box(raw, k + 1)
+    mask = np.zeros_like(raw)
+    if box is None:
+        return mask, None
+    y0, y1, x0, x1 = box
     crop = np.ascontiguousarray(raw[y0:y1, x0:x1])
     min_area = params.min_region_area_px
     if min_area > 1:
@@ -188,14 +235,13 @@ def clean_mask(raw: np.ndarray, params: TactileParams) -> np.ndarray:
                     bx, by, bw, bh = stats[i, :4]
                     sub = labels[by:by + bh, bx:bx + bw]
                     crop[by:by + bh, bx:bx + bw][sub == i] = 0
-    mask = np.zeros_like(raw)
+    if k > 1:
+        crop = cv2.morphologyEx(crop, cv2.MORPH_CLOSE, _square(k))
     mask[y0:y1, x0:x1] = crop
-    if k > 1:  # on the whole image: OpenCV's closing is faster on it than on an unaligned crop
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _square(k))
     band = params.bottom_band_px
     if band > 0:
         mask[-band:, :] = 0
-    return mask
+    return mask, box
 
 
 def _clean_mask_full(raw: np.ndarray, params: TactileParams) -> np.ndarray:
@@ -217,4 +263,5 @@ def segment_contact(depth: np.ndarray, params: TactileParams, init: Gmm1d | None
     """Contact mask of a finite (rows, cols) depth image in depth units."""
     thr, plane, gmm = contact_threshold(depth, params, init=init)
     raw = cv2.compare(np.asarray(depth, dtype=np.float32), thr, cv2.CMP_GT)
-    return Segmentation(mask=clean_mask(raw, params), threshold=thr, plane_depth=plane, gmm=gmm)
+    mask, box = _clean_mask_box(raw, params)
+    return Segmentation(mask=mask, threshold=thr, plane_depth=plane, gmm=gmm, box=box)

@@ -208,3 +208,21 @@ def test_estimate_frames_takes_backend_tactile_frames():
     assert e.shear_mm[1] is None
     with pytest.raises(TactileError, match="sensor 1; pass sensor 0 then sensor 1"):
         TactileEstimator().estimate_frames(f1, f0, POSE)
+
+
+def test_shear_with_the_segmentation_box_equals_shear_on_the_whole_mask():
+    from routing.tactile.estimator import marker_shear_mm
+
+    prm = TactileParams()
+    rng = np.random.default_rng(9)
+    for trial in range(20):
+        mask = np.zeros(prm.image_shape, np.uint8)
+        y0, x0 = int(rng.integers(0, 200)), int(rng.integers(0, 280))
+        y1, x1 = y0 + int(rng.integers(1, 40)), x0 + int(rng.integers(1, 40))
+        mask[y0:y1, x0:x1] = 255
+        now = rng.uniform([-3, -3], [323, 243], (80, 2))   # (column, row), some outside the image
+        init = now - rng.normal(0.0, 2.0, now.shape)
+        init[:3] = np.nan                                 # lost markers
+        full = marker_shear_mm(now, init, mask, prm)
+        boxed = marker_shear_mm(now, init, mask, prm, box=(y0, y1, x0, x1))
+        assert np.allclose(full, boxed, rtol=1e-12, atol=1e-15), trial

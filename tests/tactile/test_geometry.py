@@ -66,3 +66,33 @@ def test_bad_pose_raises_a_named_error(bad, words):
     with pytest.raises(TactileError, match="pose_1_in_0") as exc:
         check_pose(bad)
     assert words in str(exc.value)
+
+
+def test_points_read_only_inside_the_box_are_the_same_points():
+    prm = TactileParams()
+    rng = np.random.default_rng(4)
+    depth = rng.random(prm.image_shape).astype(np.float32)
+    for trial in range(20):
+        mask = np.zeros(prm.image_shape, np.uint8)
+        y0, x0 = rng.integers(0, 200), rng.integers(0, 280)
+        y1, x1 = y0 + rng.integers(1, 40), x0 + rng.integers(1, 40)
+        mask[y0:y1, x0:x1] = (rng.random((y1 - y0, x1 - x0)) < 0.7) * 255
+        full = depth_to_points(depth, mask, prm)
+        boxed = depth_to_points(depth, mask, prm, box=(int(y0), int(y1), int(x0), int(x1)))
+        assert np.array_equal(full, boxed), trial
+
+
+def test_rotation_check_on_floats_matches_the_matrix_definition():
+    rot = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    pose = np.eye(4)
+    pose[:3, :3] = rot
+    assert np.array_equal(check_pose(pose), pose)
+    pose[0, 1] = -1.0004        # |R R^T - I| = 8e-4: still accepted
+    check_pose(pose)
+    pose[0, 1] = -1.002         # 4e-3: rejected
+    with pytest.raises(TactileError, match="rotation"):
+        check_pose(pose)
+    pose[:3, :3] = rot
+    pose[3, 0] = 1e-6
+    with pytest.raises(TactileError, match="last row"):
+        check_pose(pose)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from routing.tactile.evaluate import axis_angle_deg
-from routing.tactile.linefit import fit_line, line_fit_cost, pca_line
+from routing.tactile.linefit import elongation, fit_line, line_fit_cost, pca_line
 from routing.tactile.params import TactileParams
 
 PRM = TactileParams()
@@ -136,3 +136,60 @@ def test_single_sensor_points_still_fit():
     p0 = cylinder_points(AXIS, POINT, R, -0.006, 0.006, False, rng, half_angle_deg=35)
     fit = fit_line(p0, np.zeros((0, 3)), PRM)
     assert axis_angle_deg(fit.axis, AXIS) < 1.0
+
+
+def test_gauss_newton_model_is_the_jacobian_product_and_the_exact_gradient():
+    from routing.tactile import linefit as lf
+
+    rng = np.random.default_rng(10)
+    p0 = cylinder_points(AXIS, POINT, R, -0.006, 0.006, False, rng, n=80) * 1e3
+    p1 = cylinder_points(AXIS, POINT, R, -0.006, 0.006, True, rng, n=60) * 1e3
+    theta = np.array([0.97, 0.2, 0.05, 0.1, 0.7, 2.0, 2.1, 0.1, -0.2, 0.3])
+    q_pts = lf._homogeneous_mm(p0, p1, 1.0)
+    reg10 = lf._reg10(PRM)
+
+    def residuals(th):
+        return lf._residuals(th, q_pts)[2]
+
+    jac = np.empty((q_pts.shape[1], 10))
+    for i in range(10):
+        h = np.zeros(10)
+        h[i] = 1e-6
+        jac[:, i] = (residuals(theta + h) - residuals(theta - h)) / 2e-6
+    j9 = jac[:, lf._FREE]
+    h_add = np.diag(reg10[lf._FREE] + 1e-8)
+    h, g, f = lf._gauss_newton_model(theta, q_pts, reg10[lf._FREE], h_add)
+    c = np.zeros(9)
+    c[0:3] = 2.0 * theta[0:3]
+    expected_h = j9.T @ j9 / j9.shape[0] + h_add + np.outer(c, c)
+    assert np.allclose(h, expected_h, rtol=1e-6, atol=1e-9)
+    cost, grad = line_fit_cost(theta, p0, p1, PRM)
+    assert f == pytest.approx(cost, rel=1e-12)
+    assert np.allclose(g, grad[lf._FREE], rtol=1e-10, atol=1e-13)
+
+
+def test_warm_fit_reaches_the_tight_optimum():
+    """The Gauss-Newton predictor and SLSQP at ftol 1e-6 land within a hair of a 1e-13 solve."""
+    rng = np.random.default_rng(11)
+    p0 = cylinder_points(AXIS, POINT, R, -0.006, 0.006, False, rng)
+    p1 = cylinder_points(AXIS, POINT, R, -0.006, 0.006, True, rng)
+    tight = fit_line(p0, p1, PRM, ftol=1e-13, max_iter=500)
+    start = tight.theta_mm + np.array([0.0, 0.03, 0.0, 0.0, 0.2, 0.1, -0.1, 0.05, 0.1, 0.1])
+    warm = fit_line(p0, p1, PRM, theta0_mm=start)
+    cold = fit_line(p0, p1, PRM)
+    assert warm.success and warm.n_iter < cold.n_iter
+    assert warm.cost - tight.cost < 1e-6
+    assert axis_angle_deg(warm.axis, tight.axis) < 0.1
+    assert abs(warm.radius_m - tight.radius_m) < 2e-5
+
+
+def test_elongation_closed_form_matches_numpy_eigenvalues():
+    rng = np.random.default_rng(12)
+    for _ in range(200):
+        rot = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+        pts = rng.normal(size=(40, 3)) * rng.uniform(1e-4, 3e-3, 3) @ rot
+        c = pts - pts.mean(axis=0)
+        ev = np.linalg.eigvalsh(c.T @ c)
+        assert elongation(pts) == pytest.approx(ev[2] / ev[1], rel=1e-8)
+    assert elongation(np.zeros((2, 3))) == 0.0
+    assert elongation(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])) > 1e6

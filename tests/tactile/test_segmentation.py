@@ -119,3 +119,21 @@ def test_cleaning_with_more_than_255_regions_uses_the_slow_path_correctly():
     assert np.array_equal(out, _clean_mask_full(raw, prm))
     assert out[:, 105:125].all() and not out[:, 200:].any()
 
+
+
+def test_segmentation_box_holds_every_mask_pixel_and_is_16_aligned():
+    from routing.tactile.segmentation import _clean_mask_box
+
+    prm = TactileParams()
+    rng = np.random.default_rng(8)
+    for trial in range(20):
+        raw = np.zeros(prm.image_shape, np.uint8)
+        r, c = rng.integers(0, 200), rng.integers(0, 300)
+        raw[r:r + rng.integers(20, 80), c:c + rng.integers(20, 80)] = 255
+        mask, box = _clean_mask_box(raw, prm)
+        y0, y1, x0, x1 = box
+        outside = mask.copy()
+        outside[y0:y1, x0:x1] = 0
+        assert mask.any() and not outside.any(), trial
+        assert (x1 - x0) % 16 == 0 and 0 <= x0 < x1 <= prm.image_shape[1]
+    assert _clean_mask_box(np.zeros(prm.image_shape, np.uint8), prm)[1] is None
