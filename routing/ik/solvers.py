@@ -39,7 +39,7 @@ METHODS: tuple[str, ...] = ("fast", "slsqp", "dls")
 DEFAULT_MAX_ITER: dict[str, int] = {"fast": 100, "slsqp": 1000, "dls": 200}
 #: Default tolerances: fast = relative decrease of C; slsqp = SLSQP ftol (the authors' 1e-8);
 #: dls = joint step norm (rad).
-DEFAULT_TOL: dict[str, float] = {"fast": 1e-7, "slsqp": 1e-8, "dls": 1e-6}
+DEFAULT_TOL: dict[str, float] = {"fast": 2e-6, "slsqp": 1e-8, "dls": 1e-6}
 #: Levenberg-Marquardt: initial damping (relative to max diag(A^T A)) and the smallest
 #: factor it shrinks by after a good step.
 LM_LAMBDA0 = 1e-4
@@ -196,7 +196,7 @@ class Problem:
     def error_vector(self, q: np.ndarray) -> np.ndarray:
         """Unweighted stacked error e(q) (m,), a fresh array (reuses the last evaluation
         if it was at q)."""
-        if self._last_q is None or not np.array_equal(self._last_q, q):
+        if self._last_q is None or self._last_q.tobytes() != np.asarray(q, dtype=float).tobytes():
             self._evaluate(q, False)
         e = self._C_aug.dot(self._last_t) if self._batch is not None else np.zeros(self.m)
         for (_, rows), ek in zip(self._others, self._last_other, strict=True):
@@ -404,7 +404,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
     and plain Gauss-Newton converges slowly). Each step minimises that model over the joint
     box (:func:`box_qp`) and is kept only if C decreases (a rejected step also resets S to
     zero, i.e. back to Gauss-Newton). Stops when an accepted step, or
-    the model's next step, decreases C by less than ``tol`` * C (default 1e-7), or when no
+    the model's next step, decreases C by less than ``tol`` * C (default 2e-6), or when no
     descent step is left on the box (first-order optimal). ``iterations`` counts the trial
     points evaluated.
     """
@@ -431,7 +431,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
     # joints at a bound (kept up to date from the steps instead of recomputed)
     at_lo = q <= lo
     at_hi = q >= hi
-    on_bound = bool(at_lo.any() or at_hi.any())
+    on_bound = bool(_nnz(at_lo) or _nnz(at_hi))
     status, converged = "max_iter", False
     it = 0
     while it < max_iter:
@@ -444,7 +444,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
         any_fixed = False
         if on_bound:
             fixed = (at_lo & (g > 0.0)) | (at_hi & (g < 0.0)) | ((at_lo | at_hi) & was_fixed)
-            any_fixed = bool(fixed.any())
+            any_fixed = _nnz(fixed) > 0
         if any_fixed:
             rhs = mg.copy()
             rhs[fixed] = 0.0
@@ -461,11 +461,11 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
                 break
             lam = max(4.0 * lam, 1e-8 * scale)
         q_new = q + dq
-        exact = not ((q_new < lo).any() or (q_new > hi).any())
+        exact = not (_nnz(q_new < lo) or _nnz(q_new > hi))
         if exact and any_fixed:  # KKT: the fixed joints' multipliers must push outward
             mult = ((B[fixed].dot(dq) + lam * dq[fixed] + g[fixed])
                     * np.where(at_lo[fixed], 1.0, -1.0))
-            exact = not (mult < 0.0).any()
+            exact = not _nnz(mult < 0.0)
         if exact:
             step_fixed = fixed if any_fixed else no_fixed
             # M dq = -g on the free joints and dq = 0 on the fixed ones, hence
@@ -515,7 +515,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
             else:
                 at_lo = q <= lo
                 at_hi = q >= hi
-                on_bound = bool(at_lo.any() or at_hi.any())
+                on_bound = bool(_nnz(at_lo) or _nnz(at_hi))
             H = A.T.dot(A)
             B = H + S
             lam = max(lam * max(LM_DECREASE, 1.0 - (2.0 * rho - 1.0) ** 3), lam_min)
