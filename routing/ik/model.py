@@ -518,7 +518,7 @@ def _log3_rows(rows: list[list[float]], r_out: np.ndarray, ncoef_out: np.ndarray
     out, coefs, near = [], [], []
     for k, (vx, vy, vz, c) in enumerate(rows):
         c -= 0.5
-        s = math.sqrt(vx * vx + vy * vy + vz * vz)
+        s = math.hypot(vx, vy, vz)
         a = math.atan2(s, c)
         f = a / s if s > 0.0 else 1.0
         out.append((vx * f, vy * f, vz * f))
@@ -623,14 +623,9 @@ class TermBatch:
         self._eye3 = np.eye(3)
         kin.frame_table()  # its check FK runs now, not in the middle of a solve
 
-    def _load_frames(self, table: np.ndarray | None) -> None:
-        """Fill ``_F`` (2K, 12) with rows [R^T row-major, p] of the terms' frames, then of
-        their references, after FK: from the live frame ``table``, else frame by frame."""
+    def _load_frames_by_copy(self) -> None:
+        """Fill ``_F`` frame by frame (when there is no live frame table), after FK."""
         kin = self.kin
-        if table is not None:
-            pin.updateFramePlacements(kin.model, kin.data)
-            table.take(self._fidx, axis=0, out=self._F)
-            return
         T = self._fallback_table
         for k, fid in enumerate(self._fallback_fids):
             M = pin.updateFramePlacement(kin.model, kin.data, fid)
@@ -647,12 +642,18 @@ class TermBatch:
         (Q, 3, 3) the rotation terms' targets. Both arrays are buffers that the next call
         overwrites."""
         kin = self.kin
+        model, data = kin.model, kin.data
         table = kin.frame_table()  # before FK: its first call runs a check FK
         if jacobian:
-            pin.computeJointJacobians(kin.model, kin.data, q_model)
+            pin.computeJointJacobians(model, data, q_model)
         else:
-            pin.forwardKinematics(kin.model, kin.data, q_model)
-        self._load_frames(table)
+            pin.forwardKinematics(model, data, q_model)
+        # F (2K, 12): rows [R^T row-major, p] of the terms' frames, then of their references
+        if table is not None:
+            pin.updateFramePlacements(model, data)
+            table.take(self._fidx, axis=0, out=self._F)
+        else:
+            self._load_frames_by_copy()
         if self.P:
             x = self._x
             np.matmul(self._c_row, self._RfT_p, out=self._x3)  # (R_f c)^T
@@ -687,6 +688,6 @@ class TermBatch:
                     self._G_qw[k] = -pin.Jlog3(Ek).dot(self._RrT_q[k])
         if not jacobian:
             return self.values, None
-        GJ = np.dot(self._G2, kin.data.J, out=self._GJ)
+        GJ = np.dot(self._G2, data.J, out=self._GJ)
         GJ *= self._M
         return self.values, GJ

@@ -456,8 +456,8 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
                 Mf[fixed] = 0.0
                 Mf[:, fixed] = 0.0
                 Mf[fixed, fixed] = 1.0
-            dq, ok = _spd_try(Mf, rhs)
-            if ok:
+            _, dq, info = _posv(Mf.T, rhs, overwrite_a=True)  # = _spd_try, inlined
+            if info == 0:
                 break
             lam = max(4.0 * lam, 1e-8 * scale)
         q_new = q + dq
@@ -541,19 +541,19 @@ def _structured_secant(S: np.ndarray | None, s: np.ndarray, y: np.ndarray, y_sha
     A^T r; ``y_sharp`` = (A_new - A)^T r_new, the part of ``y`` that S should explain.
     Skipped when s.y <= 0 (no curvature info). Returns a new array.
     """
-    sy = float(s.dot(y))
     if S is None:
+        sy = float(s.dot(y))
         if not sy > 1e-300:
             return np.zeros((s.shape[0], s.shape[0]))
         w = y_sharp / sy
         S = 0.0
     else:
+        Ss = S.dot(s)
+        sy, s_ys, sSs = np.array((y, y_sharp, Ss)).dot(s).tolist()
         if not sy > 1e-300:
             return S
-        Ss = S.dot(s)
-        sSs = float(s.dot(Ss))
         if sSs != 0.0:
-            tau = min(1.0, abs(float(s.dot(y_sharp))) / abs(sSs))
+            tau = abs(s_ys) / abs(sSs)
             if tau < 1.0:
                 S = tau * S
                 Ss *= tau

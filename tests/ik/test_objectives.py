@@ -250,3 +250,21 @@ def test_batched_problem_matches_evaluate_and_finite_differences(kin):
     errors = problem.errors(qm)
     for (obj, _), e in zip(problem._rows, errors, strict=True):
         np.testing.assert_allclose(e, obj.evaluate(state, False)[0], atol=1e-12)
+
+
+def test_batched_problem_without_live_frame_table_gives_the_same(kin):
+    """If pinocchio's frame placements cannot be viewed in place, the batch copies them
+    frame by frame: same residual and Jacobian."""
+    rng = np.random.default_rng(3)
+    q = kin.to_model_q(rng.uniform(np.maximum(kin.lower_rad, -2.5),
+                                   np.minimum(kin.upper_rad, 2.5)))
+    objs = _objectives(rng)
+    assert kin.frame_table() is not None  # this pinocchio: the live view is used
+    r, A = Problem(kin, objs).residual_jacobian(q)
+    other = RobotKinematics()
+    other._frame_table = (other.data, None)  # as if the layout check had failed
+    problem = Problem(other, objs)
+    assert other.frame_table() is None
+    r2, A2 = problem.residual_jacobian(q)
+    np.testing.assert_allclose(r2, r, atol=1e-13)
+    np.testing.assert_allclose(A2, A, atol=1e-12)
