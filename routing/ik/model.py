@@ -497,7 +497,6 @@ _NEG_SKEW = np.zeros((3, 9))
 for _i, _j, _k, _s in ((0, 1, 2, 1), (0, 2, 1, -1), (1, 0, 2, -1), (1, 2, 0, 1),
                        (2, 0, 1, 1), (2, 1, 0, -1)):
     _NEG_SKEW[_k, 3 * _i + _j] = _s
-_HALF_NEG_SKEW = 0.5 * _NEG_SKEW
 #: E.reshape(9) @ _VEE_TRACE = [vee(E - E^T) / 2, trace(E) / 2] = [sin(a) u, cos(a) + 1/2].
 _VEE_TRACE = np.zeros((9, 4))
 for _r, (_a, _b) in enumerate(((7, 5), (2, 6), (3, 1))):
@@ -510,28 +509,42 @@ _COS_NEAR_PI = -0.999
 _SMALL_ANGLE = 1e-2
 
 
-def _log3_rows(rows: list[list[float]], r_out: np.ndarray, ncoef_out: np.ndarray) -> list[int]:
+def _log3_rows(rows: list[list[float]], r_out: np.ndarray, mjl_out: np.ndarray | None
+               ) -> list[int]:
     """From rows [sin(a) u, cos(a) + 1/2] (u the rotation axis, a its angle): writes the
-    rotation vectors a u into ``r_out`` (Q, 3) and minus the Jlog3 coefficients
-    -(1/a^2 - (1 + cos a) / (2 a sin a)) into ``ncoef_out`` (Q,); returns the indices of
-    the rows too close to a = pi for the axis to be accurate (left to pinocchio)."""
-    out, coefs, near = [], [], []
-    for k, (vx, vy, vz, c) in enumerate(rows):
+    rotation vectors r = a u into ``r_out`` (Q, 3) and, if given, -Jlog3 into ``mjl_out``
+    (Q, 3, 3), Jlog3 = (1 - k a^2) I + [r]x / 2 + k r r^T, k = 1/a^2 - (1 + cos a) /
+    (2 a sin a) (series below _SMALL_ANGLE); returns the indices of the rows too close to
+    a = pi for the axis to be accurate (left to pinocchio)."""
+    out, mjl, near = [], [], []
+    for i, (vx, vy, vz, c) in enumerate(rows):
         c -= 0.5
         s = math.hypot(vx, vy, vz)
         a = math.atan2(s, c)
         f = a / s if s > 0.0 else 1.0
-        out.append((vx * f, vy * f, vz * f))
+        x, y, z = vx * f, vy * f, vz * f
+        out.append((x, y, z))
+        near_pi = c < _COS_NEAR_PI and a >= _SMALL_ANGLE
+        if near_pi:
+            near.append(i)
+        if mjl_out is None:
+            continue
         if a < _SMALL_ANGLE:
             a2 = a * a
-            coefs.append(-1.0 / 12.0 - a2 * (1.0 / 720.0 + a2 / 30240.0))
-        elif c < _COS_NEAR_PI:
-            coefs.append(0.0)
-            near.append(k)
+            k = 1.0 / 12.0 + a2 * (1.0 / 720.0 + a2 / 30240.0)
+        elif near_pi:
+            k = 0.0  # replaced by pinocchio's Jlog3
         else:
-            coefs.append((1.0 + c) / (2.0 * a * s) - 1.0 / (a * a))
+            k = 1.0 / (a * a) - (1.0 + c) / (2.0 * a * s)
+        d = k * a * a - 1.0  # -(1 - k a^2)
+        kx, ky, kz = k * x, k * y, k * z
+        hx, hy, hz = 0.5 * x, 0.5 * y, 0.5 * z
+        mjl.append(((d - kx * x, hz - kx * y, -hy - kx * z),
+                    (-hz - ky * x, d - ky * y, hx - ky * z),
+                    (hy - kz * x, -hx - kz * y, d - kz * z)))
     r_out[...] = out
-    ncoef_out[...] = coefs
+    if mjl_out is not None:
+        mjl_out[...] = mjl
     return near
 
 
@@ -612,15 +625,8 @@ class TermBatch:
             self._E9 = self._E.reshape(Q, 9)
             self._vc = np.empty((Q, 4))
             self._r = val[P:, :, 0]
-            self._ncoef = np.empty((Q, 1, 1))
-            self._ncoef1 = self._ncoef.reshape(Q)
-            self._rs = np.empty((Q, 9))
-            self._rs3 = self._rs.reshape(Q, 3, 3)
-            self._rh = np.empty((Q, 9))
-            self._rh3 = self._rh.reshape(Q, 3, 3)
             self._mJ = np.empty((Q, 3, 3))
             self._G_qw = G[P:, :, 3:]
-        self._eye3 = np.eye(3)
         kin.frame_table()  # its check FK runs now, not in the middle of a solve
 
     def _load_frames_by_copy(self) -> None:
@@ -670,16 +676,9 @@ class TermBatch:
             np.matmul(target_R, self._RfT_q, out=self._tmp_q)
             np.matmul(self._tmp_q, self._Rr_q, out=E)
             np.dot(self._E9, _VEE_TRACE, out=self._vc)
-            near_pi = _log3_rows(self._vc.tolist(), self._r, self._ncoef1)
+            mJ = self._mJ if jacobian else None
+            near_pi = _log3_rows(self._vc.tolist(), self._r, mJ)
             if jacobian:
-                # -Jlog3 = -I - [r]x / 2 - coef [r]x^2 = -I + rs / 2 - coef rs^2, rs = -[r]x
-                mJ = self._mJ
-                np.dot(self._r, _NEG_SKEW, out=self._rs)
-                np.dot(self._r, _HALF_NEG_SKEW, out=self._rh)
-                np.matmul(self._rs3, self._rs3, out=mJ)
-                mJ *= self._ncoef
-                mJ += self._rh3
-                mJ -= self._eye3
                 np.matmul(mJ, self._RrT_q, out=self._G_qw)
             for k in near_pi:  # pinocchio's exact branch
                 Ek = E[k]
