@@ -175,7 +175,9 @@ class RobotKinematics:
         R_i^T row-major, i.e. R_i column-major as Eigen stores it, then p_i), valid after
         ``updateFramePlacements``; None if this pinocchio build lays them out differently
         (checked once against ``data.oMf``, then the solvers copy frame by frame)."""
-        if self._frame_table[0] is not self.data:
+        data, table = self._frame_table
+        if data is not self.data or (table is not None and table.flags.owndata):
+            # first call, a new Data, or a copy of this object (copies own their memory)
             self._frame_table = (self.data, _live_frame_table(self.model, self.data))
         return self._frame_table[1]
 

@@ -268,3 +268,20 @@ def test_batched_problem_without_live_frame_table_gives_the_same(kin):
     r2, A2 = problem.residual_jacobian(q)
     np.testing.assert_allclose(r2, r, atol=1e-13)
     np.testing.assert_allclose(A2, A, atol=1e-12)
+
+
+def test_live_frame_table_follows_a_copied_model(kin):
+    """A deep copy of the kinematics gets its own view (not a stale copy of the values)."""
+    import copy
+
+    rng = np.random.default_rng(4)
+    objs = _objectives(rng)
+    twin = copy.deepcopy(kin)
+    for _ in range(2):
+        q = kin.to_model_q(rng.uniform(np.maximum(kin.lower_rad, -2.5),
+                                       np.minimum(kin.upper_rad, 2.5)))
+        r, A = Problem(kin, objs).residual_jacobian(q)
+        r2, A2 = Problem(twin, objs).residual_jacobian(q)
+        np.testing.assert_allclose(r2, r, atol=1e-13)
+        np.testing.assert_allclose(A2, A, atol=1e-12)
+    assert twin.frame_table().ctypes.data != kin.frame_table().ctypes.data
