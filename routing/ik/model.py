@@ -143,6 +143,14 @@ class RobotKinematics:
         self.solver_cache: dict[tuple, object] = {}
         self._frame_table: tuple[object, np.ndarray | None] = (None, None)
 
+    def __getstate__(self) -> dict:
+        """Copies and pickles drop the solvers' caches (their buffers are views of each
+        other, and of this object's pinocchio Data, which a copy does not preserve)."""
+        state = self.__dict__.copy()
+        state["solver_cache"] = {}
+        state["_frame_table"] = (None, None)
+        return state
+
     # -- frames ---------------------------------------------------------------------------
     def frame_id(self, name: str, field: str = "frame") -> int:
         """Pinocchio frame id of ``name``; ModelError naming ``field`` if absent."""
