@@ -9,6 +9,7 @@ from routing.backend import HAND_FRAME, INDEX_TIP_FRAME, THUMB_TIP_FRAME
 from routing.errors import IKError, ModelError
 from routing.ik import (
     HandPoseInWorld,
+    Objective,
     RelativeTipPositionInHand,
     RobotKinematics,
     TipPoseInHand,
@@ -173,3 +174,39 @@ def test_fast_solutions_are_local_optima_on_random_problems(kin):
         assert np.abs(pg).max() < 1e-3 * np.abs(a0.T @ r0).max()
         polished = solve(kin, res.q_rad, objs, method="slsqp", tol=1e-12)
         assert polished.weighted_error >= res.weighted_error * (1 - 1e-5)
+
+
+class _ArmPosture(Objective):
+    """An objective without affine_terms (evaluated apart from the batched ones)."""
+
+    frames = ()
+    dim = 6
+    name = "arm_posture"
+
+    def __init__(self, q_ref, weight):
+        self.q_ref = np.asarray(q_ref, dtype=float)
+        self.weight = weight
+
+    def evaluate(self, state, jacobian):
+        e = self.q_ref - state.q[:6]
+        J = None
+        if jacobian:
+            J = np.zeros((6, state.q.shape[0]))
+            J[:, :6] = -np.eye(6)
+        return e, J
+
+
+@pytest.mark.parametrize("method", ["fast", "slsqp"])
+def test_batched_and_plain_objectives_solved_together(kin, method):
+    """Tip poses (batched) plus an arm posture (plain evaluate): the solver reaches the
+    configuration that satisfies all of them, and reports each objective's error."""
+    rng = np.random.default_rng(8)
+    q_goal = np.clip(INITIAL_Q_RAD + rng.normal(scale=0.15, size=14),
+                     kin.lower_rad + 0.05, kin.upper_rad - 0.05)
+    objs, _ = _targets_from(kin, q_goal)
+    objs.append(_ArmPosture(q_goal[:6], np.ones(6)))
+    res = solve(kin, INITIAL_Q_RAD, objs, method=method, tol=1e-12 if method == "slsqp" else None)
+    assert res.weighted_error < 1e-4, res.weighted_error
+    np.testing.assert_allclose(res.q_rad[:6], q_goal[:6], atol=1e-4)
+    np.testing.assert_allclose(res.errors[-1], q_goal[:6] - res.q_rad[:6], atol=1e-12)
+    assert len(res.errors) == 4 and res.errors[0].shape == (6,)
