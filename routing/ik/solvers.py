@@ -39,7 +39,7 @@ METHODS: tuple[str, ...] = ("fast", "slsqp", "dls")
 DEFAULT_MAX_ITER: dict[str, int] = {"fast": 100, "slsqp": 1000, "dls": 200}
 #: Default tolerances: fast = relative decrease of C; slsqp = SLSQP ftol (the authors' 1e-8);
 #: dls = joint step norm (rad).
-DEFAULT_TOL: dict[str, float] = {"fast": 2e-6, "slsqp": 1e-8, "dls": 1e-6}
+DEFAULT_TOL: dict[str, float] = {"fast": 1e-6, "slsqp": 1e-8, "dls": 1e-6}
 #: Levenberg-Marquardt: initial damping (relative to max diag(A^T A)) and the smallest
 #: factor it shrinks by after a good step.
 LM_LAMBDA0 = 1e-4
@@ -404,7 +404,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
     and plain Gauss-Newton converges slowly). Each step minimises that model over the joint
     box (:func:`box_qp`) and is kept only if C decreases (a rejected step also resets S to
     zero, i.e. back to Gauss-Newton). Stops when an accepted step, or
-    the model's next step, decreases C by less than ``tol`` * C (default 2e-6), or when no
+    the model's next step, decreases C by less than ``tol`` * C (default 1e-6), or when no
     descent step is left on the box (first-order optimal). ``iterations`` counts the trial
     points evaluated.
     """
