@@ -8,6 +8,7 @@ in sensor 0's frame. It reads no files and is fast enough for a 25 Hz loop.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -102,7 +103,8 @@ def check_depth(depth: Any, sensor: int, params: TactileParams) -> tuple[np.ndar
         hint = " (PNG files: depth = (value - 10000) / 1000)" if depth.dtype.kind in "ui" else ""
         return None, f"{name}: dtype {depth.dtype}, expected float32 in sensor depth units{hint}"
     d = depth.astype(np.float32, copy=False)
-    if not np.isfinite(d).all():
+    # min and max propagate NaN and show inf: two read-only passes, no temporary image
+    if not (math.isfinite(float(d.min())) and math.isfinite(float(d.max()))):
         bad = int(np.count_nonzero(~np.isfinite(d)))
         return None, f"{name}: {bad} NaN/inf pixels"
     return d, None
@@ -143,15 +145,18 @@ def marker_shear_mm(markers_px: np.ndarray, markers_init_px: np.ndarray, mask: n
     if y1 <= y0 or x1 <= x0:
         return np.zeros(2)
     x0 = max(x1 - -(-(x1 - x0) // 16) * 16, 0)  # a width OpenCV dilates twice as fast
-    dil = np.zeros((rows, cols), np.uint8)
-    dil[y0:y1, x0:x1] = cv2.dilate(np.ascontiguousarray(mask[y0:y1, x0:x1]), _square(k))
+    dil = cv2.dilate(np.ascontiguousarray(mask[y0:y1, x0:x1]), _square(k))
     disp = markers_px - markers_init_px
     ok = np.isfinite(disp).all(axis=1)     # a lost marker (NaN) does not count
     if not ok.all():
         markers_px, disp = markers_px[ok], disp[ok]
-    rc = markers_px.astype(np.intp)        # (col, row), truncated
+    # marker pixel (col, row), truncated, clipped into the image as a whole and then into
+    # the dilated region: the region's outer ring is zero (it reaches one pixel past the
+    # dilation) unless it is the image border, so clipping into it changes no answer
+    rc = markers_px.astype(np.intp)
+    rc -= (x0, y0)
     np.maximum(rc, 0, out=rc)
-    np.minimum(rc, (cols - 1, rows - 1), out=rc)
+    np.minimum(rc, (x1 - x0 - 1, y1 - y0 - 1), out=rc)
     inside = dil[rc[:, 1], rc[:, 0]] != 0
     n_in = int(np.count_nonzero(inside))
     if n_in == 0:

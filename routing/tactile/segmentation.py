@@ -74,45 +74,41 @@ def fit_gmm_1d(values: np.ndarray, init: Gmm1d | None = None, max_iter: int = 10
     cnt = counts[used]
     c = x_min + (np.flatnonzero(used) + 0.5) * width
     var_floor = min_sigma**2
-    if init is not None:
-        w = np.maximum(init.weights.astype(float), 1e-3)
-        m = init.means.astype(float).copy()
-        v = np.maximum(init.sigmas.astype(float) ** 2, var_floor)
-    else:
-        w, m, v = _otsu_init(cnt, c, var_floor)
-    # EM on the histogram: (2, bins) responsibilities, moments by one product with
-    # [1, c - c_ref, (c - c_ref)^2] (centred so that E[c^2] - m^2 keeps its digits)
+    # moments by one product with [1, c - c_ref, (c - c_ref)^2], centred on the fullest bin
+    # so that E[c^2] - m^2 keeps its digits
     c_ref = float(c[cnt.argmax()])
     cs = c - c_ref
-    basis = np.empty((cs.size, 3))
-    basis[:, 0] = 1.0
-    basis[:, 1] = cs
-    np.multiply(cs, cs, out=basis[:, 2])
-    w0, w1 = (float(x) for x in w)
-    m0, m1 = (float(x) - c_ref for x in m)
-    v0, v1 = (float(x) for x in v)
+    basis = np.empty((3, cs.size))
+    basis[0] = 1.0
+    basis[1] = cs
+    np.multiply(cs, cs, out=basis[2])
+    if init is not None:
+        w0, w1 = (max(float(x), 1e-3) for x in init.weights)
+        m0, m1 = (float(x) - c_ref for x in init.means)
+        v0, v1 = (max(float(x) ** 2, var_floor) for x in init.sigmas)
+    else:
+        (w0, w1), (m0, m1), (v0, v1) = _otsu_init(cnt, basis, var_floor)
     prev = -np.inf
     ll = float("nan") if threshold_rule is not None else -np.inf
     it = 0
     prev_thr = np.inf
-    two_pi = 2.0 * math.pi
+    log_2pi = math.log(2.0 * math.pi)
     for it in range(1, max_iter + 1):  # noqa: B007 - it is reported
-        prm = np.array([[m0, -0.5 / v0, w0 / math.sqrt(two_pi * v0)],
-                        [m1, -0.5 / v1, w1 / math.sqrt(two_pi * v1)]])
-        p = cs - prm[:, 0:1]
-        p *= p
-        p *= prm[:, 1:2]
+        # log of w N(c; m, v) = [log w - log(2 pi v)/2 - m^2/(2v), m/v, -1/(2v)] . [1, c, c^2]
+        a0, a1 = 0.5 / v0, 0.5 / v1
+        coef = np.array([[math.log(w0) - 0.5 * (log_2pi + math.log(v0)) - a0 * m0 * m0, 2.0 * a0 * m0, -a0],
+                         [math.log(w1) - 0.5 * (log_2pi + math.log(v1)) - a1 * m1 * m1, 2.0 * a1 * m1, -a1]])
+        p = coef @ basis
         # the exponent is clipped at -300 so that far tails never produce subnormal floats,
         # whose arithmetic is ~100x slower; exp(-300) is already negligible
         np.maximum(p, -300.0, out=p)
         np.exp(p, out=p)
-        p *= prm[:, 2:3]
         s = p[0] + p[1]
         s += 1e-300
         if threshold_rule is None:
             ll = float(cnt @ np.log(s)) / n
         p *= cnt / s
-        (n0, s0, q0), (n1, s1, q1) = (p @ basis).tolist()
+        (n0, s0, q0), (n1, s1, q1) = (p @ basis.T).tolist()
         n0 += 1e-12
         n1 += 1e-12
         w0, w1 = n0 / n, n1 / n
@@ -132,23 +128,25 @@ def fit_gmm_1d(values: np.ndarray, init: Gmm1d | None = None, max_iter: int = 10
                  sigmas=np.sqrt([v0, v1]), n_iter=it, log_likelihood=ll)
 
 
-def _otsu_init(cnt: np.ndarray, c: np.ndarray, var_floor: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Weights, means, variances of the two sides of Otsu's split of a histogram."""
-    cc = cnt * c
-    c0 = np.cumsum(cnt)
-    s0 = np.cumsum(cc)
-    q0 = np.cumsum(cc * c)
-    total, s_tot, q_tot = float(c0[-1]), float(s0[-1]), float(q0[-1])
-    c0, s0 = c0[:-1], s0[:-1]
+def _otsu_init(cnt: np.ndarray, basis: np.ndarray, var_floor: float,
+               ) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+    """Weights, means and variances of the two sides of Otsu's split of a histogram.
+
+    ``basis`` is [1, c, c^2] per bin (columns); means and variances are in its ``c``.
+    The split maximises the between-class variance n0 n1 (m0 - m1)^2.
+    """
+    cum = np.cumsum(basis * cnt, axis=1)                     # (3, bins): n, sum c, sum c^2
+    (total, s_tot, q_tot) = cum[:, -1].tolist()
+    c0, s0 = cum[0, :-1], cum[1, :-1]
     c1 = total - c0
     diff = s0 / c0 - (s_tot - s0) / c1
-    k = int(np.argmax(c0 * c1 * diff * diff))
-    n0, n1 = float(c0[k]), float(c1[k])
-    m0, m1 = float(s0[k]) / n0, (s_tot - float(s0[k])) / n1
-    v0 = float(q0[k]) / n0 - m0 * m0
-    v1 = (q_tot - float(q0[k])) / n1 - m1 * m1
-    return (np.array([n0 / total, n1 / total]), np.array([m0, m1]),
-            np.maximum(np.array([v0, v1]), var_floor))
+    k = int((c0 * c1 * diff * diff).argmax())
+    n0, sk, qk = cum[:, k].tolist()
+    n1 = total - n0
+    m0, m1 = sk / n0, (s_tot - sk) / n1
+    v0 = max(qk / n0 - m0 * m0, var_floor)
+    v1 = max((q_tot - qk) / n1 - m1 * m1, var_floor)
+    return (n0 / total, n1 / total), (m0, m1), (v0, v1)
 
 
 @dataclass(frozen=True)
@@ -186,17 +184,11 @@ def _square(k: int) -> np.ndarray:
 _CROP_WIDTH_MULTIPLE = 16
 
 
-def _foreground_box(raw: np.ndarray, pad: int) -> tuple[int, int, int, int] | None:
-    """(y0, y1, x0, x1) of the foreground's bounding box padded by ``pad``, width aligned; None if empty."""
-    x, y, w, h = cv2.boundingRect(raw)
-    if w == 0 or h == 0:
-        return None
-    rows, cols = raw.shape
-    y0, y1 = max(y - pad, 0), min(y + h + pad, rows)
-    x0, x1 = max(x - pad, 0), min(x + w + pad, cols)
+def _aligned_columns(x0: int, x1: int, cols: int) -> tuple[int, int]:
+    """Columns [x0, x1) widened to the right (or left at the border) to a multiple of 16."""
     width = min(-(-(x1 - x0) // _CROP_WIDTH_MULTIPLE) * _CROP_WIDTH_MULTIPLE, cols)
     x1 = min(x0 + width, cols)
-    return y0, y1, x1 - width, x1
+    return x1 - width, x1
 
 
 def clean_mask(raw: np.ndarray, params: TactileParams) -> np.ndarray:
@@ -213,35 +205,43 @@ def clean_mask(raw: np.ndarray, params: TactileParams) -> np.ndarray:
 def _clean_mask_box(raw: np.ndarray, params: TactileParams,
                     ) -> tuple[np.ndarray, tuple[int, int, int, int] | None]:
     """:func:`clean_mask` and the (y0, y1, x0, x1) box outside which the mask is zero."""
-    k = params.closing_size_px
-    box = _foreground_box(raw, k + 1)
+    x, y, w, h = cv2.boundingRect(raw)
     mask = np.zeros_like(raw)
-    if box is None:
+    if w == 0 or h == 0:
         return mask, None
-    y0, y1, x0, x1 = box
+    k = params.closing_size_px
+    pad = k + 1
+    rows, cols = raw.shape
+    y0, y1 = max(y - pad, 0), min(y + h + pad, rows)
+    x0, x1 = _aligned_columns(max(x - pad, 0), min(x + w + pad, cols), cols)
     crop = np.ascontiguousarray(raw[y0:y1, x0:x1])
     min_area = params.min_region_area_px
     if min_area > 1:
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(crop, connectivity=8, ltype=cv2.CV_16U)
+        # labelling on the foreground's bounding box only (within the padded crop)
+        lx0, lx1 = _aligned_columns(x - x0, x - x0 + w, x1 - x0)
+        ly0, ly1 = y - y0, y - y0 + h
+        sub = np.ascontiguousarray(crop[ly0:ly1, lx0:lx1])
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(sub, connectivity=8, ltype=cv2.CV_16U)
         keep = stats[:, cv2.CC_STAT_AREA] >= min_area
         keep[0] = False
         if not keep[1:].all():
             if n <= 256:  # relabel through an 8-bit lookup table
                 lut = np.zeros(256, np.uint8)
                 lut[:n][keep] = 255
-                crop = cv2.LUT(labels.astype(np.uint8), lut)
+                crop[ly0:ly1, lx0:lx1] = cv2.LUT(labels.astype(np.uint8), lut)
             else:
+                region = crop[ly0:ly1, lx0:lx1]
                 for i in np.flatnonzero(~keep[1:]) + 1:  # small regions: small bounding boxes
                     bx, by, bw, bh = stats[i, :4]
-                    sub = labels[by:by + bh, bx:bx + bw]
-                    crop[by:by + bh, bx:bx + bw][sub == i] = 0
+                    sub_l = labels[by:by + bh, bx:bx + bw]
+                    region[by:by + bh, bx:bx + bw][sub_l == i] = 0
     if k > 1:
         crop = cv2.morphologyEx(crop, cv2.MORPH_CLOSE, _square(k))
     mask[y0:y1, x0:x1] = crop
     band = params.bottom_band_px
     if band > 0:
         mask[-band:, :] = 0
-    return mask, box
+    return mask, (y0, y1, x0, x1)
 
 
 def _clean_mask_full(raw: np.ndarray, params: TactileParams) -> np.ndarray:
