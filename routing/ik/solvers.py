@@ -22,6 +22,7 @@ residual (for "fast" and "slsqp" the best point found; DLS returns its last iter
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -211,8 +212,9 @@ class Problem:
 
 #: Objective subclasses already checked by Problem (isinstance on an ABC is slow).
 _OBJECTIVE_TYPES: set[type] = set()
-#: structure of an AffineTerms (dim, ((row, coef, term structure key), ...)) -> small id
+#: structure of an AffineTerms (dim, ((row, coef, term structure key), ...)) -> its id
 _FORM_IDS: dict[tuple, int] = {}
+_NEXT_FORM_ID = itertools.count()
 
 
 def _form_info(k: int, obj: Objective, form: AffineTerms) -> tuple[int, list[np.ndarray]]:
@@ -237,7 +239,9 @@ def _form_info(k: int, obj: Objective, form: AffineTerms) -> tuple[int, list[np.
     key = (obj.dim, tuple(sig))
     fid = _FORM_IDS.get(key)
     if fid is None:
-        fid = _FORM_IDS[key] = len(_FORM_IDS)
+        if len(_FORM_IDS) > 4096:  # bounded; ids are never reused (a counter)
+            _FORM_IDS.clear()
+        fid = _FORM_IDS[key] = next(_NEXT_FORM_ID)
     return fid, targets
 
 
