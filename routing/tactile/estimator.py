@@ -298,7 +298,7 @@ class TactileEstimator:
         notes = []
         for k, seg in enumerate(segs):
             box = seg.box if seg.box is not None else (0, seg.mask.shape[0], 0, seg.mask.shape[1])
-            cover = float(np.count_nonzero(seg.mask[box[0]:box[1], box[2]:box[3]])) / seg.mask.size
+            cover = cv2.countNonZero(seg.mask[box[0]:box[1], box[2]:box[3]]) / seg.mask.size
             if cover > MAX_CONTACT_FRACTION:
                 return (f"sensor {k}: contact covers {cover:.0%} of the gel (> {MAX_CONTACT_FRACTION:.0%}): "
                         "saturated image or a flat object, not a cable")
@@ -307,10 +307,11 @@ class TactileEstimator:
                 notes.append(f"sensor {k}: constant image (blank or saturated)")
             elif g is not None:
                 b = g.background
+                mb, mo = g.means.tolist() if b == 0 else g.means.tolist()[::-1]
                 # the dominant component lies clearly deeper than the other one: most of
                 # the gel is pressed in, the premise of the segmentation does not hold
-                margin = max(prm.sigma_factor * g.sigmas[1 - b], prm.min_margin_depth)
-                if g.means[b] - g.means[1 - b] > margin:
+                margin = max(prm.sigma_factor * float(g.sigmas[1 - b]), prm.min_margin_depth)
+                if mb - mo > margin:
                     return (f"sensor {k}: most of the gel is indented (dominant depth "
                             f"{g.means[b]:.2f} vs {g.means[1 - b]:.2f} units): saturated image or a "
                             "flat object, not a cable")

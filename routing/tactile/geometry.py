@@ -85,13 +85,15 @@ def check_pose(pose: np.ndarray, name: str = "pose_1_in_0") -> np.ndarray:
     if p.shape != (4, 4):
         raise TactileError(f"{name}: expected shape (4, 4), got {p.shape}")
     rows = p.tolist()
-    if not all(math.isfinite(v) for row in rows for v in row):
+    # a sum of finite numbers is finite unless it overflows; only then look closer
+    if not math.isfinite(sum(rows[0]) + sum(rows[1]) + sum(rows[2]) + sum(rows[3])) and not all(
+            math.isfinite(v) for row in rows for v in row):
         raise TactileError(f"{name}: contains NaN or inf")
-    r0, r1, r2 = (row[:3] for row in rows[:3])
-    dots = ((r0, r0, 1.0), (r1, r1, 1.0), (r2, r2, 1.0), (r0, r1, 0.0), (r0, r2, 0.0), (r1, r2, 0.0))
-    ortho = max(abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2] - want) for a, b, want in dots)
-    det = (r0[0] * (r1[1] * r2[2] - r1[2] * r2[1]) - r0[1] * (r1[0] * r2[2] - r1[2] * r2[0])
-           + r0[2] * (r1[0] * r2[1] - r1[1] * r2[0]))
+    (a, b, c, _), (d, e, f, _), (g, h, i, _) = rows[0], rows[1], rows[2]
+    ortho = max(abs(a * a + b * b + c * c - 1.0), abs(d * d + e * e + f * f - 1.0),
+                abs(g * g + h * h + i * i - 1.0), abs(a * d + b * e + c * f),
+                abs(a * g + b * h + c * i), abs(d * g + e * h + f * i))
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
     if ortho > 1e-3 or det < 0:
         raise TactileError(f"{name}: the upper-left 3x3 block is not a rotation matrix")
     if max(abs(v - w) for v, w in zip(rows[3], (0.0, 0.0, 0.0, 1.0), strict=True)) > 1e-9:

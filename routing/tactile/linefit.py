@@ -103,6 +103,27 @@ def _reg10(params: TactileParams) -> np.ndarray:
     return np.array([0.0, wa, wa, 0.0, 0.0, 0.0, wr, wd, wd, wd])
 
 
+_PARAM_CACHE: dict[int, tuple] = {}
+
+
+def _fit_constants(params: TactileParams) -> tuple:
+    """(params, reg10, reg9, diagonal added to H, delta_p bounds mm, max radius mm), cached.
+
+    The cache holds the parameter object itself, so an id is never reused while cached.
+    """
+    hit = _PARAM_CACHE.get(id(params))
+    if hit is not None and hit[0] is params:
+        return hit
+    reg10 = _reg10(params)
+    reg9 = reg10[_FREE]
+    bx, by, bz = (b * 1e3 for b in params.delta_p_bounds_m)
+    hit = (params, reg10, reg9, np.diag(reg9 + 1e-8), (bx, by, bz), params.max_radius_m * 1e3)
+    if len(_PARAM_CACHE) >= 8:
+        _PARAM_CACHE.clear()
+    _PARAM_CACHE[id(params)] = hit
+    return hit
+
+
 #: theta indices of the (psi, xi, delta_p) derivatives, in the order of ``sums.T.ravel()``.
 _NOT_R = np.array([0, 1, 2, 3, 4, 5, 7, 8, 9])
 
@@ -218,11 +239,14 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
     mean_x = float(xyz[0].sum()) / n
     _, ymin, zmin = xyz.min(axis=1).tolist()
     _, ymax, zmax = xyz.max(axis=1).tolist()
-    bx, by, bz = (b * 1e3 for b in params.delta_p_bounds_m)
+    _, reg10, reg9, h_add, (bx, by, bz), r_max = _fit_constants(params)
     # psi_x <= 1 and |psi_y| <= 1 follow from ||psi|| = 1; as explicit bounds they would be
     # active at psi = (1, 0, 0) and stall the SQP step there.
     lo = np.array([0.5, -np.inf, -0.2, -np.inf, ymin, zmin, 0.0, -bx, -by, 0.0])
-    hi = np.array([np.inf, np.inf, 0.2, np.inf, ymax, zmax, params.max_radius_m * 1e3, bx, by, bz])
+    hi = np.array([np.inf, np.inf, 0.2, np.inf, ymax, zmax, r_max, bx, by, bz])
+    # the finite bounds as _BOUND_ROWS @ theta >= limits: (lo[_LO_IDX], -hi[_HI_IDX])
+    limits = np.array([0.5, -0.2, ymin, zmin, 0.0, -bx, -by, 0.0,
+                       -0.2, -ymax, -zmax, -r_max, -bx, -by, -bz])
     if theta0_mm is None:
         theta0 = initial_theta_mm(p0 * 1e3, p1 * 1e3)
     else:
@@ -231,9 +255,6 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
             theta0[3:6] += (mean_x - theta0[3]) / theta0[0] * theta0[0:3]
     theta0 = np.minimum(np.maximum(theta0, lo), hi)
     theta0[3] = mean_x
-    reg10 = _reg10(params)
-    reg9 = reg10[_FREE]
-    h_add = np.diag(reg9 + 1e-8)
     low = None
     f0 = g0 = None
     if precondition:
@@ -269,16 +290,17 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
                 break
             theta0, g0, f0 = t, g_t[_FREE], f_t
     m = np.zeros((N_THETA, 9))
+    grad0 = None
     if low is not None:
-        m[_FREE] = lapack.dtrtri(low, lower=1)[0].T   # M = L^-T: M^T H M = I
+        l_inv = lapack.dtrtri(low, lower=1)[0]
+        m[_FREE] = l_inv.T                    # M = L^-T: M^T H M = I
+        grad0 = l_inv @ g0                    # the model's exact gradient at z = 0
     else:
         m[_FREE] = np.eye(9)
-        f0 = None
     # the box as linear inequalities in z: _BOUND_ROWS (theta0 + M z) >= limits
     a_ineq = _BOUND_ROWS @ m
-    b_ineq = np.concatenate((lo[_LO_IDX], -hi[_HI_IDX])) - _BOUND_ROWS @ theta0
+    b_ineq = limits - _BOUND_ROWS @ theta0
     mt = np.ascontiguousarray(m.T)
-    grad0 = None if f0 is None else m[_FREE].T @ g0   # the model's exact gradient at z = 0
 
     def fun(z: np.ndarray) -> tuple[float, np.ndarray]:
         if grad0 is not None and not z.any():
@@ -288,15 +310,25 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
 
     m_psi = m[0:3]
     psi0 = theta0[0:3]
+    # values at the start z = 0, where SLSQP evaluates most (often only there)
+    eq_0 = np.array([float(psi0 @ psi0) - 1.0])
+    eq_jac_0 = ((2.0 * psi0) @ m_psi)[None, :]
+    ineq_0 = -b_ineq
 
     def eq(z: np.ndarray) -> np.ndarray:
+        if not z.any():
+            return eq_0.copy()
         psi = psi0 + m_psi @ z
         return np.array([psi @ psi - 1.0])
 
     def eq_jac(z: np.ndarray) -> np.ndarray:
+        if not z.any():
+            return eq_jac_0.copy()
         return ((2.0 * (psi0 + m_psi @ z)) @ m_psi)[None, :]
 
     def ineq(z: np.ndarray) -> np.ndarray:
+        if not z.any():
+            return ineq_0.copy()
         return a_ineq @ z - b_ineq
 
     constraints = (
