@@ -8,8 +8,16 @@ Pure pinocchio + numpy/scipy; never imports MuJoCo or ``sim``.
     res.q_rad, res.weighted_error, res.iterations, res.status, res.converged
 """
 
-from routing.ik.model import KinematicState, RobotKinematics, default_model_path, fk
+from routing.ik.model import (
+    KinematicState,
+    PointTerm,
+    RobotKinematics,
+    RotationErrorTerm,
+    default_model_path,
+    fk,
+)
 from routing.ik.objectives import (
+    AffineTerms,
     FramePoseInFrame,
     FramePoseInWorld,
     HandPoseInWorld,
@@ -22,15 +30,18 @@ from routing.ik.solvers import METHODS, IKResult, Problem, solve, solve_dls, sol
 
 __all__ = [
     "METHODS",
+    "AffineTerms",
     "FramePoseInFrame",
     "FramePoseInWorld",
     "HandPoseInWorld",
     "IKResult",
     "KinematicState",
     "Objective",
+    "PointTerm",
     "Problem",
     "RelativeTipPositionInHand",
     "RobotKinematics",
+    "RotationErrorTerm",
     "TipPoseInHand",
     "TipPoseInWorld",
     "default_model_path",
