@@ -202,11 +202,15 @@ def clean_mask(raw: np.ndarray, params: TactileParams) -> np.ndarray:
     return _clean_mask_box(raw, params)[0]
 
 
-def _clean_mask_box(raw: np.ndarray, params: TactileParams,
+def _clean_mask_box(raw: np.ndarray, params: TactileParams, in_place: bool = False,
                     ) -> tuple[np.ndarray, tuple[int, int, int, int] | None]:
-    """:func:`clean_mask` and the (y0, y1, x0, x1) box outside which the mask is zero."""
+    """:func:`clean_mask` and the (y0, y1, x0, x1) box outside which the mask is zero.
+
+    ``in_place`` writes the mask into ``raw`` (which is zero outside the box already), so
+    that no second full-size image is made.
+    """
     x, y, w, h = cv2.boundingRect(raw)
-    mask = np.zeros_like(raw)
+    mask = raw if in_place else np.zeros_like(raw)
     if w == 0 or h == 0:
         return mask, None
     k = params.closing_size_px
@@ -214,7 +218,8 @@ def _clean_mask_box(raw: np.ndarray, params: TactileParams,
     rows, cols = raw.shape
     y0, y1 = max(y - pad, 0), min(y + h + pad, rows)
     x0, x1 = _aligned_columns(max(x - pad, 0), min(x + w + pad, cols), cols)
-    crop = np.ascontiguousarray(raw[y0:y1, x0:x1])
+    # a copy unless in place (a whole-image box would otherwise alias the caller's image)
+    crop = np.ascontiguousarray(raw[y0:y1, x0:x1]) if in_place else raw[y0:y1, x0:x1].copy()
     min_area = params.min_region_area_px
     if min_area > 1:
         # labelling on the foreground's bounding box only (within the padded crop)
@@ -263,5 +268,5 @@ def segment_contact(depth: np.ndarray, params: TactileParams, init: Gmm1d | None
     """Contact mask of a finite (rows, cols) depth image in depth units."""
     thr, plane, gmm = contact_threshold(depth, params, init=init)
     raw = cv2.compare(np.asarray(depth, dtype=np.float32), thr, cv2.CMP_GT)
-    mask, box = _clean_mask_box(raw, params)
+    mask, box = _clean_mask_box(raw, params, in_place=True)
     return Segmentation(mask=mask, threshold=thr, plane_depth=plane, gmm=gmm, box=box)

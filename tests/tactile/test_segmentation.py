@@ -137,3 +137,14 @@ def test_segmentation_box_holds_every_mask_pixel_and_is_16_aligned():
         assert mask.any() and not outside.any(), trial
         assert (x1 - x0) % 16 == 0 and 0 <= x0 < x1 <= prm.image_shape[1]
     assert _clean_mask_box(np.zeros(prm.image_shape, np.uint8), prm)[1] is None
+
+
+def test_cleaning_leaves_its_input_alone_even_for_a_whole_image_box():
+    prm = TactileParams()
+    raw = np.zeros(prm.image_shape, np.uint8)
+    raw[0, :] = raw[-1, :] = raw[:, 0] = raw[:, -1] = 255   # the box is the whole image
+    raw[100, 100] = 255                                     # a speck to remove
+    before = raw.copy()
+    out = clean_mask(raw, prm)
+    assert np.array_equal(raw, before)
+    assert out[100, 100] == 0 and out[0, 50] == 255
