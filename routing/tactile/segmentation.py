@@ -8,8 +8,9 @@ two sensors touch in a V-shaped grasp) is cleared.
 
 The EM is written here (about 40 lines) rather than taken from scikit-learn: the project
 does not otherwise depend on scikit-learn, a 1-D two-component EM is small and exact, and
-owning it lets the estimator warm-start it from the previous frame, which keeps the whole
-estimate within the 2 ms budget.
+owning it lets it run on a histogram of the sample with a threshold-based stop, a few
+numpy calls per iteration (docs/tactile.md, "Why our own EM"). It is fitted afresh on
+every frame (deterministic); ``init`` can warm-start it.
 """
 
 from __future__ import annotations
