@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import lapack
-from scipy.optimize import minimize
+from scipy.optimize import fmin_slsqp
 
 from routing.errors import TactileError
 from routing.tactile.params import TactileParams
@@ -302,11 +302,24 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
     b_ineq = limits - _BOUND_ROWS @ theta0
     mt = np.ascontiguousarray(m.T)
 
-    def fun(z: np.ndarray) -> tuple[float, np.ndarray]:
+    # fmin_slsqp (SciPy's public SLSQP entry point without minimize()'s option handling)
+    # asks for the cost and the gradient separately, at the same points: one evaluation
+    # serves both
+    memo: list = [None, 0.0, None]            # z bytes, cost, gradient
+
+    def fun(z: np.ndarray) -> float:
         if grad0 is not None and not z.any():
-            return f0, grad0.copy()
-        c, g = _cost_and_grad(theta0 + m @ z, q_pts, reg10)
-        return c, mt @ g
+            c, g = f0, grad0
+        else:
+            c, g10 = _cost_and_grad(theta0 + m @ z, q_pts, reg10)
+            g = mt @ g10
+        memo[0], memo[1], memo[2] = z.tobytes(), c, g
+        return c
+
+    def fprime(z: np.ndarray) -> np.ndarray:
+        if memo[0] != z.tobytes():
+            fun(z)
+        return memo[2].copy()
 
     m_psi = m[0:3]
     psi0 = theta0[0:3]
@@ -331,19 +344,17 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
             return ineq_0.copy()
         return a_ineq @ z - b_ineq
 
-    constraints = (
-        {"type": "eq", "fun": eq, "jac": eq_jac},
-        {"type": "ineq", "fun": ineq, "jac": lambda z: a_ineq},
-    )
-    res = minimize(fun, np.zeros(9), jac=True, method="SLSQP", constraints=constraints,
-                   options={"ftol": ftol, "maxiter": max_iter})
-    theta = np.minimum(np.maximum(theta0 + m @ res.x, lo), hi)
+    z, cost, n_iter, mode, message = fmin_slsqp(
+        fun, np.zeros(9), f_eqcons=eq, fprime_eqcons=eq_jac, f_ieqcons=ineq,
+        fprime_ieqcons=lambda z: a_ineq, fprime=fprime, iter=max_iter, acc=ftol, iprint=0,
+        full_output=True)
+    theta = np.minimum(np.maximum(theta0 + m @ z, lo), hi)
     psi = theta[0:3] * (1.0 / math.sqrt(float(theta[0:3] @ theta[0:3])))
     if psi[0] < 0:
         psi = -psi
     return LineFit(axis=psi, point=theta[3:6] * 1e-3, radius_m=float(theta[6]) * 1e-3,
-                   delta_p_m=theta[7:10] * 1e-3, cost=float(res.fun), n_iter=int(res.nit),
-                   success=bool(res.success), message=str(res.message), theta_mm=theta, precond=m)
+                   delta_p_m=theta[7:10] * 1e-3, cost=float(cost), n_iter=int(n_iter),
+                   success=mode == 0, message=str(message), theta_mm=theta, precond=m)
 
 
 def pca_line(points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
