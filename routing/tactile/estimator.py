@@ -147,8 +147,8 @@ def marker_shear_mm(markers_px: np.ndarray, markers_init_px: np.ndarray, mask: n
     x0 = max(x1 - -(-(x1 - x0) // 16) * 16, 0)  # a width OpenCV dilates twice as fast
     dil = cv2.dilate(np.ascontiguousarray(mask[y0:y1, x0:x1]), _square(k))
     disp = markers_px - markers_init_px
-    ok = np.isfinite(disp).all(axis=1)     # a lost marker (NaN) does not count
-    if not ok.all():
+    if not math.isfinite(float(disp.sum())):  # a lost marker (NaN) does not count
+        ok = np.isfinite(disp).all(axis=1)
         markers_px, disp = markers_px[ok], disp[ok]
     # marker pixel (col, row), truncated, clipped into the image as a whole and then into
     # the dilated region: the region's outer ring is zero (it reaches one pixel past the
@@ -161,9 +161,11 @@ def marker_shear_mm(markers_px: np.ndarray, markers_init_px: np.ndarray, mask: n
     n_in = int(np.count_nonzero(inside))
     if n_in == 0:
         return np.zeros(2)
-    d_col, d_row = (disp[inside].sum(axis=0) / n_in).tolist()
+    d_col, d_row = disp[inside].sum(axis=0).tolist()
     # x = (0.5 - row / rows) * gel_x, y = (-0.5 + col / cols) * gel_y  (linear: means commute)
-    return np.array([-d_row / rows * params.gel_size_m[0], d_col / cols * params.gel_size_m[1]]) * 1e3
+    scale = 1e3 / n_in
+    gel_x, gel_y = params.gel_size_m
+    return np.array([-d_row / rows * gel_x * scale, d_col / cols * gel_y * scale])
 
 
 def _to_ms(stages: dict[str, float]) -> None:
