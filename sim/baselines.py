@@ -179,11 +179,12 @@ def kinematic_model(speed_m_s: float = FOLLOW_SPEED_M_S, dt_s: float = LQR_DT_S,
 #: so the fit is only as good as the contact model it was made on: re-fit (--identify in
 #: examples/experiments/table1.py) after contact changes.
 IDENTIFIED_MODEL = LinearModel(
-    a=np.array([[1.00789275, -0.00021148], [0.28912997, 0.98945345]]),
-    b=np.array([[-0.00028393], [0.03012066]]),
-    c=np.array([7.6436e-06, 0.0013476]),
-    dt_s=LQR_DT_S, speed_m_s=FOLLOW_SPEED_M_S, n_samples=594, rmse=(1.63e-5, 0.00268),
-    source="identify_model(seeds=(101, 102), duration_s=12) on sim/cable.py 991b25b")
+    a=np.array([[1.00754947, -0.00017132], [0.49101750, 0.99431621]]),
+    b=np.array([[-0.00047005], [0.00003303]]),
+    c=np.array([3.0600e-06, 0.00062172]),
+    dt_s=LQR_DT_S, speed_m_s=FOLLOW_SPEED_M_S, n_samples=594, rmse=(1.45e-5, 0.00233),
+    source="identify_model(seeds=(101, 102), duration_s=12) on sim/cable.py 3a0bf8d "
+           "(condim 4; on 991b25b, condim 3: b = [-0.00028393, 0.03012066])")
 #: The model the LQR uses by default: the kinematic prior, which does not depend on the
 #: contact parameters (it followed the straight cable 1.0 m in 10 of 10 Table I trials on
 #: both contact models).
