@@ -9,7 +9,6 @@ from routing.backend import HAND_FRAME, INDEX_TIP_FRAME, THUMB_TIP_FRAME
 from routing.errors import IKError, ModelError
 from routing.ik import (
     HandPoseInWorld,
-    Objective,
     RelativeTipPositionInHand,
     RobotKinematics,
     TipPoseInHand,
@@ -18,6 +17,7 @@ from routing.ik import (
 )
 from routing.ik.solvers import box_qp
 from routing.ik.tasks import INITIAL_Q_RAD
+from tests.ik.test_objectives import JointPosture
 
 METHODS = ("fast", "slsqp", "dls")
 
@@ -176,26 +176,6 @@ def test_fast_solutions_are_local_optima_on_random_problems(kin):
         assert polished.weighted_error >= res.weighted_error * (1 - 1e-5)
 
 
-class _ArmPosture(Objective):
-    """An objective without affine_terms (evaluated apart from the batched ones)."""
-
-    frames = ()
-    dim = 6
-    name = "arm_posture"
-
-    def __init__(self, q_ref, weight):
-        self.q_ref = np.asarray(q_ref, dtype=float)
-        self.weight = weight
-
-    def evaluate(self, state, jacobian):
-        e = self.q_ref - state.q[:6]
-        J = None
-        if jacobian:
-            J = np.zeros((6, state.q.shape[0]))
-            J[:, :6] = -np.eye(6)
-        return e, J
-
-
 @pytest.mark.parametrize("method", ["fast", "slsqp"])
 def test_batched_and_plain_objectives_solved_together(kin, method):
     """Tip poses (batched) plus an arm posture (plain evaluate): the solver reaches the
@@ -204,7 +184,7 @@ def test_batched_and_plain_objectives_solved_together(kin, method):
     q_goal = np.clip(INITIAL_Q_RAD + rng.normal(scale=0.15, size=14),
                      kin.lower_rad + 0.05, kin.upper_rad - 0.05)
     objs, _ = _targets_from(kin, q_goal)
-    objs.append(_ArmPosture(q_goal[:6], np.ones(6)))
+    objs.append(JointPosture(q_goal[:6], np.ones(6)))  # no affine_terms: evaluated apart
     res = solve(kin, INITIAL_Q_RAD, objs, method=method, tol=1e-12 if method == "slsqp" else None)
     assert res.weighted_error < 1e-4, res.weighted_error
     np.testing.assert_allclose(res.q_rad[:6], q_goal[:6], atol=1e-4)
