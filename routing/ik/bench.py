@@ -73,6 +73,8 @@ def run_benchmark(kin: RobotKinematics, repeats: int, method: str = "fast",
     """All methods on both tasks; the JSON-ready result described in the module docstring."""
     result: dict[str, Any] = {"method": method, "model": str(kin.path), "repeats": repeats,
                               "authors_bounds": authors_bounds, "cpu_count": os.cpu_count()}
+    for t in TASKS:  # untimed warm-up pass (caches, CPU clock) before the first timed solve
+        run_task(kin, t, method, authors_bounds=authors_bounds)
     for m in (method, *[x for x in METHODS if x != method]):
         block = {t: _entry(run_task(kin, t, m, repeats=repeats, authors_bounds=authors_bounds))
                  for t in TASKS}
