@@ -50,8 +50,6 @@ FLAP_FRICTION = 1.0
 #: (critically damped, ~30 ms at the default stiffness) once a pressed cable has passed.
 FLAP_ARMATURE_KG_M2 = 2e-8
 FLAP_DAMPING_RATIO = 1.0
-
-
 #: Gap (m) between a seated cable's top and the lowest point the flaps sweep.
 FLAP_CLEARANCE_M = 2e-4
 
@@ -210,7 +208,8 @@ def seated(geom: ClipGeometry, cable_w: np.ndarray, radius_m: float) -> bool:
     """True when the cable axis passes through the clip's slot below the lips.
 
     Samples the polyline ``cable_w`` (N, 3) at 1 mm and tests, in the clip frame, for a
-    sample with |x| <= length/2, |y| <= slot/2 and z below the lips.
+    sample with |x| <= length/2, |y| <= slot/2 and z below the lips (axis <= lip bottom -
+    r/2) or, for flap clips, the whole cross-section below the closed flaps (<= hinge - r).
     """
     pts = _densify(cable_w, 0.001)
     f = geom.to_frame(pts)
