@@ -296,6 +296,18 @@ def v_pads_xml(poses: tuple[np.ndarray, np.ndarray], thickness_m: float = 0.003)
     return "\n    ".join(out)
 
 
+def v_pads_poses_w(model, data) -> tuple[np.ndarray, np.ndarray]:
+    """Current poses (4x4, W) of the mocap pads ``pad0``/``pad1`` of :func:`v_pads_xml`."""
+    poses = []
+    for i in range(2):
+        body = model.body(f"pad{i}").id
+        pose = np.eye(4)
+        pose[:3, :3] = data.xmat[body].reshape(3, 3)
+        pose[:3, 3] = data.xpos[body]
+        poses.append(pose)
+    return poses[0], poses[1]
+
+
 def _mat2quat(rot: np.ndarray, out: np.ndarray) -> None:
     # Shepperd's method, w first (MuJoCo convention)
     m = rot

@@ -152,18 +152,9 @@ def _drag_bundle(scene: SceneConfig, control_rate_hz: float, timestep_s: float |
 
 
 def _between_mocap_pads(be, truth) -> bool:
-    import numpy as np
+    from sim.cable import between_pads, v_pads_poses_w
 
-    from sim.cable import between_pads
-
-    poses = []
-    for i in range(2):
-        body = be.model.body(f"pad{i}").id
-        pose = np.eye(4)
-        pose[:3, :3] = be.data.xmat[body].reshape(3, 3)
-        pose[:3, 3] = be.data.xpos[body]
-        poses.append(pose)
-    return between_pads(truth.cable_vertices_w(), tuple(poses),
+    return between_pads(truth.cable_vertices_w(), v_pads_poses_w(be.model, be.data),
                         be.world.scene.cable.material.radius_m)[0]
 
 

@@ -15,6 +15,7 @@ from sim.cable import (
     cable_points_w,
     closest_point,
     v_pads_frames,
+    v_pads_poses_w,
     v_pads_xml,
 )
 from sim.world import DEFAULT_TIMESTEP_S, build_world, cable_vertices
@@ -120,13 +121,7 @@ def _drag(speed_m_s: float, preset: str = "usb", distance_m: float = 0.3, settle
         for body in range(2):
             data.mocap_pos[body] = base[body] + dx * np.asarray(direction)
         mujoco.mj_step(model, data)
-        pads = []
-        for body in range(2):
-            pose = np.eye(4)
-            pose[:3, :3] = data.xmat[model.body(f"pad{body}").id].reshape(3, 3)
-            pose[:3, 3] = data.xpos[model.body(f"pad{body}").id]
-            pads.append(pose)
-        ok, _, s = between_pads(cable_vertices(world, data), tuple(pads), r)
+        ok, _, s = between_pads(cable_vertices(world, data), v_pads_poses_w(model, data), r)
         outside += 0 if ok else 1
         vert_v = np.abs(data.qvel[slide_dofs]).max()
         if k >= n_settle + int(0.1 / model.opt.timestep):  # after the first 0.1 s of drag

@@ -201,7 +201,7 @@ def test_every_tree_scene_compiles_and_steps_one_second(path):
 
 
 def test_cable_stays_seated_while_a_v_follows_away_along_it():
-    from sim.cable import between_pads, v_pads_frames, v_pads_xml
+    from sim.cable import between_pads, v_pads_frames, v_pads_poses_w, v_pads_xml
 
     r = DLO_PRESETS["usb"].radius_m
     poses = v_pads_frames(np.array([0.2, -0.15, 0.03]), math.radians(30), r,
@@ -234,13 +234,7 @@ def test_cable_stays_seated_while_a_v_follows_away_along_it():
         if k % 10 == 0:
             verts = cable_vertices(world, data)
             lost_clip += not seated(clip, verts, r)
-            pads = []
-            for i in range(2):
-                pose = np.eye(4)
-                pose[:3, :3] = data.xmat[model.body(f"pad{i}").id].reshape(3, 3)
-                pose[:3, 3] = data.xpos[model.body(f"pad{i}").id]
-                pads.append(pose)
-            lost_v += not between_pads(verts, tuple(pads), r)[0]
+            lost_v += not between_pads(verts, v_pads_poses_w(model, data), r)[0]
     assert np.isfinite(data.qpos).all()
     assert lost_clip == 0 and lost_v == 0, (lost_clip, lost_v)
 
