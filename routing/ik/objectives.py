@@ -119,8 +119,7 @@ def _pose_error(p_target: np.ndarray, R_target: np.ndarray, p: np.ndarray, R: np
     """[p_target - p ; log(R_target R^T)] and E = R_target R^T."""
     e = np.empty(6)
     np.subtract(p_target, p, out=e[:3])
-    E = R_target.dot(R.T)
-    e[3:] = pin.log3(E)
+    e[3:], E = rotation_error(R_target, R)
     return e, E
 
 
@@ -269,7 +268,7 @@ class FramePoseInWorld(_PoseObjective):
         else:
             out[:3] = 0.0
         if self._rot:
-            np.dot(-pin.Jlog3(E), state.J[f][3:], out=out[3:])
+            out[3:] = rotation_error_jacobian(E, state.J[f][3:])
         else:
             out[3:] = 0.0
         return e, out
@@ -327,7 +326,7 @@ class FramePoseInFrame(_PoseObjective):
         else:
             out[:3] = 0.0
         if self._rot:
-            np.dot(-pin.Jlog3(E), state.angular_jacobian_in(f, h), out=out[3:])
+            out[3:] = rotation_error_jacobian(E, state.angular_jacobian_in(f, h))
         else:
             out[3:] = 0.0
         return e, out
