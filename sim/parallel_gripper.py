@@ -371,10 +371,6 @@ class GripperSim:
                                f"-{MAX_GRIP_FORCE_N:g} .. {MAX_GRIP_FORCE_N:g} N")
         self.data.ctrl[self._act] = f
 
-    def grip_force_command_n(self) -> float:
-        """The commanded jaw force, N per jaw."""
-        return float(self.data.ctrl[self._act])
-
     def state(self) -> GripperState:
         """Measured TCP pose, jaw closure and opening."""
         pose = np.eye(4)
@@ -480,15 +476,6 @@ class GripperGroundTruth:
         """Arc length (m) from the clamp to the cable point between the pads, or None."""
         ok, _, s = self._between()
         return s if ok else None
-
-    def in_hand_offset_m(self) -> float | None:
-        """Signed distance (m) of the held cable point from the pads' centre along z_G
-        (along the fingers, + towards the tips), or None when not between the pads."""
-        ok, p, _ = self._between()
-        if not ok:
-            return None
-        pose = self.sim.state().pose_tcp_w
-        return float(pose[:3, 2] @ (p - pose[:3, 3]))
 
     def _observe(self, t_s: float) -> None:
         ok, _, s = self._between()

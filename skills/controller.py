@@ -153,10 +153,6 @@ class ArmHandController:
         """World poses (4x4) of H and both tip frames at ``q_rad`` (default: measured)."""
         return self.kin.fk(self.measured_q() if q_rad is None else q_rad)
 
-    def hand_pose_w(self, q_rad: np.ndarray | None = None) -> np.ndarray:
-        """Pose of H in W (4x4) at ``q_rad`` (default: the measured joints)."""
-        return self.fk(q_rad)[HAND_FRAME]
-
     def tip_in_hand(self, q_rad: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Poses (4x4) of both tips in H at ``q_rad`` (default: measured)."""
         poses = self.fk(q_rad)
