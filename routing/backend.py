@@ -28,6 +28,7 @@ from typing import Any, Literal, Protocol, runtime_checkable
 import numpy as np
 
 from routing.errors import BackendError, choices
+from routing.hand_servo import LEAP_P_GAIN, kp_nm_per_rad
 
 log = logging.getLogger(__name__)
 
@@ -49,9 +50,11 @@ HAND_COMMAND_RATE_HZ = 90.0
 
 TACTILE_SHAPE: tuple[int, int] = (240, 320)
 
-#: Stiffness of the LEAP Hand's current-based position loop with the LEAP default P gain,
-#: N m/rad (derivation: sim/models/fanuc_leaphand/README.md). Eq. (2) divides by it.
-HAND_KP_NM_PER_RAD = 2.12
+#: Stiffness of the LEAP Hand's current-based position loop with the P gain the hardware
+#: driver writes (routing.hand_servo.LEAP_P_GAIN = 600, the LEAP Hand API's), N m/rad: 1.589
+#: (derivation: sim/models/fanuc_leaphand/README.md, "Actuation"). Eq. (2) divides by it. The
+#: side-to-side joint "0" has 0.75 x this on the hardware and in the sim (hand_servo).
+HAND_KP_NM_PER_RAD = kp_nm_per_rad(LEAP_P_GAIN)
 
 SafePolicy = Literal["open", "hold"]
 

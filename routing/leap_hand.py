@@ -35,13 +35,14 @@ from typing import Any, Literal
 
 import numpy as np
 
+from routing import hand_servo
 from routing.backend import HAND_JOINT_NAMES
 from routing.errors import BackendError, ConfigError
+from routing.hand_servo import DXL_TICKS_PER_REV
 
 log = logging.getLogger(__name__)
 
 TWO_PI = 2.0 * np.pi
-DXL_TICKS_PER_REV = 4096
 DXL_RPM_UNIT = 0.229  # rev/min per Present Velocity unit
 DXL_CURRENT_UNIT_MA = 1.0  # mA per Present Current / Goal Current unit (XC330)
 RETURN_DELAY_UNIT_US = 2.0  # Return Delay Time unit, microseconds
@@ -124,12 +125,13 @@ class LeapHandSettings:
 
     port: str = "/dev/ttyUSB0"
     baudrate: int = 4_000_000
-    kp: int = 600               # Position P Gain (84), as in the LEAP Hand API
-    ki: int = 0                 # Position I Gain (82); eq. (2) assumes 0
-    kd: int = 200               # Position D Gain (80)
-    side_gain_scale: float = 0.75     # P and D factor on the side-to-side joints
-    side_ids: tuple[int, ...] = (0, 4, 8)
-    goal_current_ma: int = 350  # Goal Current (102, RAM): the current cap of mode 5
+    # gains and current cap: routing.hand_servo (the same numbers make the sim's servos)
+    kp: int = hand_servo.LEAP_P_GAIN    # Position P Gain (84), as in the LEAP Hand API
+    ki: int = hand_servo.LEAP_I_GAIN    # Position I Gain (82); eq. (2) assumes 0
+    kd: int = hand_servo.LEAP_D_GAIN    # Position D Gain (80)
+    side_gain_scale: float = hand_servo.LEAP_SIDE_GAIN_SCALE  # P and D factor on the side joints
+    side_ids: tuple[int, ...] = hand_servo.LEAP_SIDE_IDS      # MCP side-to-side: index, middle, ring
+    goal_current_ma: int = hand_servo.LEAP_GOAL_CURRENT_MA    # Goal Current (102, RAM): mode 5's cap
     #: Dynamixel id of each active joint in HAND_JOINT_NAMES order (LEAP motor id = joint name).
     motor_ids: tuple[int, ...] = tuple(int(n) for n in HAND_JOINT_NAMES)
     #: Middle and ring finger servos, held at URDF angle 0.
@@ -175,11 +177,16 @@ class LeapHandSettings:
         return round(self.kp * scale), self.ki, round(self.kd * scale)
 
     def kp_nm_per_rad(self, dxl_id: int | None = None) -> float:
-        """Servo stiffness in N m/rad: P gain / 128 (mA per tick of error) x 4096 / 2 pi
-        (ticks/rad) x 0.52 N m/A (XC330-M288 stall point); P 600 gives 1.59 N m/rad.
-        Without an id: the flexion joints' value (the side joints 0, 4, 8 have x0.75)."""
+        """Servo stiffness in N m/rad (routing.hand_servo.kp_nm_per_rad): P gain / 128 (mA per
+        tick of error) x 4096 / 2 pi (ticks/rad) x 0.52 N m/A (XC330-M288 stall point); P 600
+        gives 1.59 N m/rad. Without an id: the flexion joints' value (the side joints 0, 4, 8
+        have x0.75)."""
         kp = self.kp if dxl_id is None else self.gains(dxl_id)[0]
-        return kp / 128.0 * DXL_TICKS_PER_REV / TWO_PI * 1e-3 * 0.52
+        return hand_servo.kp_nm_per_rad(kp)
+
+    def torque_limit_nm(self) -> float:
+        """Torque cap of the Goal Current, N m (routing.hand_servo.torque_limit_nm): 0.182 at 350 mA."""
+        return hand_servo.torque_limit_nm(self.goal_current_ma)
 
     @classmethod
     def from_mapping(cls, data: dict[str, Any], where: str) -> LeapHandSettings:

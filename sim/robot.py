@@ -33,6 +33,7 @@ from routing.backend import (
     JointLimits,
 )
 from routing.errors import ModelError, choices
+from routing.hand_servo import gain_scale, torque_limit_nm
 
 if TYPE_CHECKING:
     import mujoco
@@ -51,7 +52,9 @@ __all__ = [
     "HAND_FRAME",
     "HAND_JOINT_NAMES",
     "HAND_KP_NM_PER_RAD",
+    "HAND_KP_PER_JOINT_NM_PER_RAD",
     "HAND_KV_NM_S_PER_RAD",
+    "HAND_KV_PER_JOINT_NM_S_PER_RAD",
     "HAND_TORQUE_LIMIT_NM",
     "HOME_KEY",
     "HOME_Q_RAD",
@@ -94,12 +97,20 @@ GEL_SIZE_M: tuple[float, float] = (0.0143, 0.0186)
 #: Gel pad thickness, m: the pad occupies -GEL_THICKNESS_M <= z <= 0 of the sensor frame.
 GEL_THICKNESS_M = 0.003
 
-# HAND_KP_NM_PER_RAD (routing.backend, re-exported here) is the hand actuators' kp in the MJCF;
-# the paper's force control q_d = q + kp^-1 J^T F uses it (README "Actuation": derivation).
-#: Velocity gain of the hand servos, N m s/rad.
+# The hand's servos are the hardware driver's (routing.hand_servo: P 600, D 200, x0.75 on the
+# side-to-side joint "0", Goal Current 350 mA). HAND_KP_NM_PER_RAD (routing.backend,
+# re-exported here) is the flexion joints' kp; the paper's force control q_d = q + kp^-1 J^T F
+# uses it (README "Actuation": derivation). The MJCF repeats these numbers (a test checks).
+#: Velocity gain of the hand's flexion servos, N m s/rad.
 HAND_KV_NM_S_PER_RAD = 0.08
-#: Torque limit of the hand servos (actuator forcerange), N m.
-HAND_TORQUE_LIMIT_NM = 0.35
+#: kp of each active hand joint (HAND_JOINT_NAMES order), N m/rad: x0.75 on joint "0".
+HAND_KP_PER_JOINT_NM_PER_RAD: tuple[float, ...] = tuple(
+    HAND_KP_NM_PER_RAD * gain_scale(int(n)) for n in HAND_JOINT_NAMES)
+#: kv of each active hand joint (HAND_JOINT_NAMES order), N m s/rad: D scales as P.
+HAND_KV_PER_JOINT_NM_S_PER_RAD: tuple[float, ...] = tuple(
+    HAND_KV_NM_S_PER_RAD * gain_scale(int(n)) for n in HAND_JOINT_NAMES)
+#: Torque limit of the hand servos (actuator forcerange), N m: the Goal Current's cap, 0.182.
+HAND_TORQUE_LIMIT_NM = torque_limit_nm()
 #: Arm position-servo stiffness, N m/rad, joint_1..joint_6.
 ARM_KP_NM_PER_RAD: tuple[float, ...] = (1.0e5, 1.0e5, 1.0e5, 2.0e4, 2.0e4, 2.0e4)
 

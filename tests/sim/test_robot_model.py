@@ -261,7 +261,9 @@ def test_hand_actuators_are_the_dynamixel_pd_law_and_saturate(mj_model):
     data.ctrl[hand] = HOME_Q_RAD[6:] + dq
     data.qvel[idx.dof_adr[6:]] = qdot
     mujoco.mj_forward(mj_model, data)
-    expected = HAND_KP_NM_PER_RAD * dq - HAND_KV_NM_S_PER_RAD * qdot
+    kp = np.array(robot.HAND_KP_PER_JOINT_NM_PER_RAD)
+    kv = np.array(robot.HAND_KV_PER_JOINT_NM_S_PER_RAD)
+    expected = kp * dq - kv * qdot
     assert np.allclose(data.actuator_force[hand], expected, atol=1e-9)
     # large errors: torque clipped at the current limit, both signs
     data.qvel[:] = 0.0
@@ -276,12 +278,27 @@ def test_hand_actuators_are_the_dynamixel_pd_law_and_saturate(mj_model):
 
 def test_hand_gains_in_the_mjcf_are_the_exported_constants(mj_model):
     idx = robot.robot_index(mj_model)
-    for a in idx.actuator_id[6:]:
-        assert mj_model.actuator_gainprm[a, 0] == pytest.approx(HAND_KP_NM_PER_RAD)
-        assert mj_model.actuator_biasprm[a, 1] == pytest.approx(-HAND_KP_NM_PER_RAD)
-        assert mj_model.actuator_biasprm[a, 2] == pytest.approx(-HAND_KV_NM_S_PER_RAD)
+    for a, name in zip(idx.actuator_id[6:], robot.HAND_JOINT_NAMES, strict=True):
+        scale = 0.75 if name == "0" else 1.0  # the side-to-side joint, as the LEAP API
+        assert mj_model.actuator_gainprm[a, 0] == pytest.approx(scale * HAND_KP_NM_PER_RAD, rel=1e-6)
+        assert mj_model.actuator_biasprm[a, 1] == pytest.approx(-scale * HAND_KP_NM_PER_RAD, rel=1e-6)
+        assert mj_model.actuator_biasprm[a, 2] == pytest.approx(-scale * HAND_KV_NM_S_PER_RAD, rel=1e-6)
     for a, kp in zip(idx.actuator_id[:6], robot.ARM_KP_NM_PER_RAD, strict=True):
         assert mj_model.actuator_gainprm[a, 0] == pytest.approx(kp)
+
+
+def test_hand_servo_is_the_hardware_drivers():
+    """One source: the sim's kp and torque cap are what the LEAP driver's registers make."""
+    from routing.leap_hand import LeapHandSettings
+
+    s = LeapHandSettings()
+    assert HAND_KP_NM_PER_RAD == pytest.approx(s.kp_nm_per_rad()) == pytest.approx(1.589, abs=1e-3)
+    for name, kp in zip(robot.HAND_JOINT_NAMES, robot.HAND_KP_PER_JOINT_NM_PER_RAD, strict=True):
+        assert kp == pytest.approx(s.kp_nm_per_rad(int(name)))
+    side = robot.HAND_JOINT_NAMES.index("0")
+    assert robot.HAND_KP_PER_JOINT_NM_PER_RAD[side] == pytest.approx(1.192, abs=1e-3)
+    assert HAND_TORQUE_LIMIT_NM == pytest.approx(s.torque_limit_nm()) == pytest.approx(0.182)
+    assert s.side_ids == (0, 4, 8) and s.kp == 600 and s.goal_current_ma == 350
 
 
 def _warnings(data) -> dict[str, int]:

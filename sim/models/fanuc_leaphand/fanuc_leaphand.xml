@@ -34,11 +34,17 @@
 
       <!-- LEAP Hand joints: Dynamixel XC330-M288-T in current-based position mode with zero
            integral gain: tau = kp (q_d - q) - kv qdot, |tau| <= forcerange.
-           kp = HAND_KP_NM_PER_RAD, forcerange = HAND_TORQUE_LIMIT_NM in sim/robot.py. The joints'
+           The hardware driver's settings (routing/hand_servo.py: P 600, D 200, Goal Current
+           350 mA): kp = HAND_KP_PER_JOINT_NM_PER_RAD, kv = HAND_KV_PER_JOINT_NM_S_PER_RAD,
+           forcerange = HAND_TORQUE_LIMIT_NM in sim/robot.py (a test checks they agree); the
+           side-to-side joint "0" has P and D x0.75 (class hand_side). The joints'
            actuatorfrcrange repeats the limit so that pinocchio reads it as effortLimit. -->
       <default class="hand">
-        <joint damping="0" armature="0.0004" frictionloss="0" actuatorfrcrange="-0.35 0.35"/>
-        <position kp="2.12" kv="0.08" forcerange="-0.35 0.35" inheritrange="1"/>
+        <joint damping="0" armature="0.0004" frictionloss="0" actuatorfrcrange="-0.182 0.182"/>
+        <position kp="1.589003" kv="0.08" forcerange="-0.182 0.182" inheritrange="1"/>
+        <default class="hand_side">
+          <position kp="1.191752" kv="0.06"/>
+        </default>
       </default>
 
       <!-- Geometry classes. Collision bits: robot links contype=2/conaffinity=1 (they touch the
@@ -289,7 +295,7 @@
     <position name="act_joint_5" joint="joint_5" class="arm_wrist" forcerange="-13.817 13.817"/>
     <position name="act_joint_6" joint="joint_6" class="arm_wrist" forcerange="-6.861 6.861"/>
     <position name="act_1" joint="1" class="hand"/>
-    <position name="act_0" joint="0" class="hand"/>
+    <position name="act_0" joint="0" class="hand_side"/>
     <position name="act_2" joint="2" class="hand"/>
     <position name="act_3" joint="3" class="hand"/>
     <position name="act_12" joint="12" class="hand"/>
