@@ -1,9 +1,11 @@
 """Grasping skills: RobustGrasp (parallel), ParallelToV (open the V), VToParallel (rigid grasp).
 
-Contact is judged from the tactile estimate when the sensors deliver good contact; when they
-never do (e.g. the simulation's placeholder sensors), from proprioception: the measured gap
-between the gel centres after closing with the grip force (FK of the measured finger
-joints) is between ``min_gap_m`` and ``max_gap_m``, i.e. something holds the fingers apart.
+Contact is judged from the tactile estimate when the sensors deliver good contact (then only
+the gap's upper bound ``max_gap_m`` is checked: a soft cable may be squeezed thinner than
+``min_gap_m``); when they never do (e.g. the simulation's placeholder sensors), from
+proprioception: the measured gap between the gel centres after closing with the grip force
+(FK of the measured finger joints) is between ``min_gap_m`` and ``max_gap_m``, i.e.
+something holds the fingers apart.
 """
 
 from __future__ import annotations
@@ -102,7 +104,10 @@ class RobustGrasp(ControlledSkill):
         if tactile is False and ctl.tactile_seen_contact:
             self.feedback_message = "tactile: no good contact on both pads after closing"
             return Status.FAILURE
-        if not (prm["min_gap_m"] <= gap <= prm["max_gap_m"]):
+        # good contact on both pads: the cable is there, however far a soft one is squeezed
+        # (rope, 3 mm: 1.2 mm gap at 1 N); the gap's lower bound is proprioception's test
+        lower = 0.0 if tactile else prm["min_gap_m"]
+        if not (lower <= gap <= prm["max_gap_m"]):
             self.feedback_message = (f"no cable between the fingers: gel gap {gap * 1e3:.1f} mm "
                                      f"outside [{prm['min_gap_m'] * 1e3:.1f}, "
                                      f"{prm['max_gap_m'] * 1e3:.1f}] mm")

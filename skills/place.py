@@ -2,21 +2,32 @@
 
 The press is eq. (2) on the fingers: on top of the IK's position targets, the finger joints
 get ``kp^-1 J^T F`` for a downward force ``press_force_n`` at the gel centres (half each),
-while the arm holds the press height. The check reads forces the same way backwards
-(``ArmHandController.hand_force_w``: the servo deflections): at rest after the press, then
-after moving the grasp ``check_m`` to the side of the slot. A cable seated in the clip 3 cm
-away is held there and pulls the fingers back (usb: 2.2 N at 2 cm in the demo; a seated
-soft tube only 0.1-0.4 N, so randomized tube episodes fail here although seated:
-docs/skills.md); a cable resting on the closed flaps is dragged off the clip (0.14 N), one
-with no clip under it follows the fingers (0.01 N). Never ground truth.
+while the arm holds the press height. On the way the tips return to the hand's reference
+orientation (the following's R_adjust would tilt them onto the clip).
 
-When the check says "not seated" the skill searches across the slot: it lifts
-``retry_lift_m``, shifts the press point by the next offset of 0, +s, -s, +2s, -2s, ...
-(s = ``retry_step_m``, along the slot's side direction), lowers, presses and checks again,
-up to ``attempts`` presses in all (default 1: no retry; more passed unseated cables in
-the randomized episodes); the failure names every attempt's sensed force. No
-retry after a reading below ``-check_min_n`` (something other than the cable pushes the
-fingers along the side move; such readings are not trusted to pass a later attempt).
+Seat check (``check``), never ground truth:
+
+- ``slip``: lift ``retreat_m`` with the grip lowered to ``check_grip_n`` and read
+  the tactile marker shear along the fingers (sensor y, mean of the pads). A cable seated in
+  the clip 3 cm away is held down: it slides through the lightened grasp and drags the gels
+  towards the fingertips (the shear drops from about +0.5 to about -0.5 mm); a cable lying
+  on the clip or free comes up with the fingers. No tactile contact at the press point means
+  the cable is not in the grasp at all. Independent of the cable's bending stiffness (the
+  side force below is not: a seated soft tube reads 0.1-0.4 N), but a cable lying on the
+  clip's top drawn taut by the press slides as well (false "seated"; docs/skills.md), so it
+  is not the default.
+- ``side_force`` (default; also used when ``slip`` is asked for and the sensors never
+  reported contact, e.g. blank frames):
+  move ``check_m`` to the side of the slot and back; a seated cable holds the fingers back
+  (``ArmHandController.hand_force_w``: the servo deflections, eq. 2 read backwards). When it
+  says "not seated" the skill can search across the slot (``attempts`` > 1: lift
+  ``retry_lift_m``, shift by 0, +s, -s, +2s, ..., press, check again; default 1, since more
+  passed unseated cables in the randomized episodes; no retry after a reading below
+  ``-check_min_n``: not the cable).
+
+``pull_m`` > 0 draws the grasp along the slot after the press until the sensed pull reaches
+``pull_force_n`` (a taut cable is pulled down into the clip; a limp one cannot be pushed).
+Measured numbers: docs/skills.md.
 """
 
 from __future__ import annotations
@@ -31,6 +42,8 @@ from skills.controller import CENTRE_IN_TIP
 
 #: Duration (s) of the seat check's side move (out and back).
 CHECK_S = 1.6
+#: Hold (s) after the retreat lift before the slip check reads the shear (a fresh frame).
+SLIP_SETTLE_S = 0.3
 
 
 def _rz(a: float) -> np.ndarray:
@@ -81,6 +94,21 @@ class PlaceOnFixture(ControlledSkill):
             Param("press_force_n", "float", unit="N", default=0.3, min=0.0, max=2.0,
                   doc="downward force added at the gel centres while lowering and pressing "
                       "(eq. 2, split over the two fingers)"),
+            Param("check", "str", default="side_force", choices=("slip", "side_force", "none"),
+                  doc="seat check: side_force = the servo-force side move (default); slip = "
+                      "the tactile marker shear along the fingers during the retreat lift (a "
+                      "seated cable is held down by the clip and drags the gels towards the "
+                      "fingertips; also a cable drawn taut over the clip's top: not the "
+                      "default, docs/skills.md; side_force when the sensors never reported "
+                      "contact); none"),
+            Param("check_slip_mm", "float", unit="mm", default=0.5, min=0.01, max=5.0,
+                  doc="slip check: seated when the marker shear along the fingers (mean of "
+                      "the two pads, sensor y, + towards the finger base) drops by at least "
+                      "this from the press to the end of the lift and ends below 0 (the gels "
+                      "dragged towards the fingertips)"),
+            Param("check_grip_n", "float", unit="N", default=0.5, min=0.05, max=3.0,
+                  doc="slip check: grip force during the lift, low enough that a seated "
+                      "cable slides through the grasp instead of being pulled out of the clip"),
             Param("check_m", "float", unit="m", default=0.02, min=0.0, max=0.05,
                   doc="seat check: after the press move the grasp this far to the side of "
                       "the slot and back (1.6 s, static readings); 0 = no check"),
@@ -94,6 +122,16 @@ class PlaceOnFixture(ControlledSkill):
                   doc="search step across the slot between attempts (0, +s, -s, +2s, ...)"),
             Param("retry_lift_m", "float", unit="m", default=0.01, min=0.0, max=0.05,
                   doc="lift of the grasp point before shifting for the next attempt"),
+            Param("pull_m", "float", unit="m", default=0.0, min=0.0, max=0.1,
+                  doc="after the press, draw the grasp up to this far along slot_direction "
+                      "(away from the clip) at the press height, pressing on, until the "
+                      "cable pulls back with pull_force_n: a taut cable is pulled down into "
+                      "the clip (a limp one cannot be pushed); 0 = no pull"),
+            Param("pull_force_n", "float", unit="N", default=0.8, min=0.05, max=5.0,
+                  doc="sensed pull (servo deflections, eq. 2 backwards, along the slot) at "
+                      "which the draw stops"),
+            Param("pull_speed_m_s", "float", unit="m/s", default=0.02, min=0.002, max=0.1,
+                  doc="speed of the draw"),
         ),
     )
 
@@ -113,6 +151,7 @@ class PlaceOnFixture(ControlledSkill):
         self.t_seg = self.backend.time_s()
         # the pads' x axes (the held cable) along the slot: H's yaw = slot yaw - 90 deg
         self.R0 = ctl.hand_rot_w.copy()
+        self.rx0, self.rz0 = ctl.rx_rad, ctl.rz_rad   # R_adjust left by the following (rad)
         self.check_tare_n: np.ndarray | None = None
         self.side_force_n = 0.0
         self.side_read = False
@@ -121,8 +160,25 @@ class PlaceOnFixture(ControlledSkill):
         self.press_w = self.press.copy()   # press point of the current attempt (W, m)
         #: (offset across the slot (m), sensed side force (N)) of each finished attempt
         self.attempt_log: list[tuple[float, float]] = []
+        self.slot_w = np.array([d[0], d[1], 0.0]) / max(float(np.hypot(d[0], d[1])), 1e-9)
+        self.pulled = False
+        self.pull_force_n = 0.0   # sensed pull at the end of the draw (N)
+        self.pulled_m = 0.0       # length of the draw (m)
         self.side_w = np.array([-d[1], d[0], 0.0]) / max(float(np.hypot(d[0], d[1])), 1e-9)
         self.yaw = float(np.arctan2(d[1], d[0]) - np.pi / 2)
+        # the seat check actually used: the slip check needs sensors that have reported
+        # contact in this run (blank frames, e.g. `--tactile off`: the side-force check)
+        method = prm["check"]
+        if method == "slip" and not ctl.tactile_seen_contact:
+            method = "side_force"
+        if method == "side_force" and prm["check_m"] <= 0.0:
+            method = "none"
+        self.method = method
+        #: slip check: (shear along the fingers (mm), contact points) at the press's end,
+        #: and the drop of the shear during the lift (mm)
+        self.slip_before: tuple[float | None, int] = (None, 0)
+        self.slip_mm: float | None = None
+        self.shear_after_mm: float | None = None
 
     def _press_offsets(self, q: np.ndarray, force_n: float) -> np.ndarray:
         """``q`` (14,) with eq. (2) finger offsets for ``force_n`` (N) straight down in W,
@@ -139,12 +195,13 @@ class PlaceOnFixture(ControlledSkill):
             q[sl] += dq
         return q
 
-    def _command(self, centre_w: np.ndarray, force_n: float) -> None:
+    def _command(self, centre_w: np.ndarray, force_n: float,
+                 f_grip_n: float | None = None) -> None:
         ctl = self.ctl
         ctl.grip_point_w = np.asarray(centre_w, dtype=float).copy()
         q = ctl.solve(ctl.parallel_objectives(ctl.grip_point_w, ctl.hand_rot_w, ctl.gap_m,
                                               ctl.rx_rad, ctl.rz_rad))
-        ctl.send(self._press_offsets(q, force_n), None, "parallel")
+        ctl.send(self._press_offsets(q, force_n), f_grip_n, "parallel")
 
     def _offset_m(self, attempt: int) -> float:
         """Offset (m) across the slot of attempt ``attempt``: 0, +s, -s, +2s, -2s, ..."""
@@ -162,8 +219,12 @@ class PlaceOnFixture(ControlledSkill):
             line = self.lines[self.k]
             u = min(1.0, t / max(line.duration_s, 1e-6))
             if self.k == 0:
+                # carry: turn the pads along the slot and bring the tips back to the hand's
+                # reference orientation (R_adjust -> identity: the following's corrections
+                # tilt the fingertips, up to 34 deg, towards the clip they then land on)
                 ctl.hand_rot_w = _rz(u * self.yaw)
-                ctl.command_parallel(line.at(t), ctl.gap_m)
+                ctl.command_parallel(line.at(t), ctl.gap_m, rx_rad=(1.0 - u) * self.rx0,
+                                     rz_rad=(1.0 - u) * self.rz0)
             else:
                 ctl.hand_rot_w = _rz(self.yaw) @ _rx(u * np.deg2rad(prm["tilt_deg"]))
                 self._command(line.at(t), prm["press_force_n"])
@@ -185,8 +246,30 @@ class PlaceOnFixture(ControlledSkill):
             return Status.RUNNING
         if self.phase == "press":
             self._command(self.press_w, prm["press_force_n"])
+            if self.method == "slip":
+                ctl.tactile()   # keep the estimate fresh for the reading at the press's end
             if t >= prm["press_s"]:
-                self._next("check" if prm["check_m"] > 0.0 else "retreat")
+                if prm["pull_m"] > 0.0 and not self.pulled:
+                    self.pulled = True
+                    self.pull_tare_n = ctl.hand_force_w()
+                    self.pull_from = self.press_w.copy()
+                    self._next("pull")
+                    return Status.RUNNING
+                if self.method == "slip":
+                    self.slip_before = self._shear_along_mm()
+                self._next("check" if self.method == "side_force" else "retreat")
+            return Status.RUNNING
+        if self.phase == "pull":
+            # draw along the slot, pressing on, until the cable pulls back (taut over the clip)
+            s = min(prm["pull_m"], prm["pull_speed_m_s"] * t)
+            self.press_w = self.pull_from + s * self.slot_w
+            self._command(self.press_w, prm["press_force_n"])
+            if self.method == "slip":
+                ctl.tactile()
+            self.pull_force_n = float(-(ctl.hand_force_w() - self.pull_tare_n) @ self.slot_w)
+            if self.pull_force_n >= prm["pull_force_n"] or s >= prm["pull_m"]:
+                self.pulled_m = s
+                self._next("press")   # hold the press again at the drawn point, then check
             return Status.RUNNING
         if self.phase == "check":
             # seat check (static, from the servo deflections): settle at the press point,
@@ -226,23 +309,76 @@ class PlaceOnFixture(ControlledSkill):
             self.check_tare_n, self.side_read, self.side_force_n = None, False, 0.0
             self._next("retry")
             return Status.RUNNING
-        # retreat straight up (no press force)
-        retreat = self.press_w + np.array([0.0, 0.0, prm["retreat_m"]])
-        u = min(1.0, t / max(prm["retreat_m"] / (0.5 * prm["speed_m_s"]), 1e-6))
-        self._command(self.press_w + u * (retreat - self.press_w), 0.0)
-        if u < 1.0:
+        if self.phase == "retreat":
+            # straight up (no press force); the slip check reads the tactile shear meanwhile
+            retreat = self.press_w + np.array([0.0, 0.0, prm["retreat_m"]])
+            u = min(1.0, t / max(prm["retreat_m"] / (0.5 * prm["speed_m_s"]), 1e-6))
+            grip = prm["check_grip_n"] if self.method == "slip" else None
+            self._command(self.press_w + u * (retreat - self.press_w), 0.0, grip)
+            if self.method == "slip":
+                ctl.tactile()
+            if u < 1.0:
+                return Status.RUNNING
+            if self.method == "slip":
+                self._next("settle")
+                return Status.RUNNING
+            return self._verdict_side_force()
+        # settle after the lift (slip check): hold, then read the shear on a fresh frame
+        self._command(self.press_w + np.array([0.0, 0.0, prm["retreat_m"]]), 0.0)
+        ctl.tactile()
+        if t < SLIP_SETTLE_S:
             return Status.RUNNING
+        return self._verdict_slip()
+
+    def _shear_along_mm(self) -> tuple[float | None, int]:
+        """(mean marker shear along the fingers (sensor y, mm) over the pads in contact,
+        smaller of the two pads' contact point counts) from the newest tactile estimate;
+        (None, 0) without any."""
+        r = self.ctl.tactile(run_estimator=False)
+        if r is None:
+            return None, 0
+        e = r.estimate
+        ys = [float(v[1]) for v, n in zip(e.shear_mm, e.n_points, strict=True)
+              if v is not None and n > 0]
+        return (float(np.mean(ys)) if ys else None), int(min(e.n_points))
+
+    def _verdict_slip(self) -> Status:
+        prm = self.params
+        (y0, n0), (y1, n1) = self.slip_before, self._shear_along_mm()
+        if n0 <= 0 or y0 is None:
+            self.feedback_message = ("cable not seated: no cable in the grasp at the press "
+                                     f"point (tactile contact points per pad {n0})")
+            return Status.FAILURE
+        if n1 <= 0 or y1 is None:
+            self.feedback_message = ("cable not seated: the cable left the grasp during the "
+                                     f"{prm['retreat_m']:g} m lift (no tactile contact)")
+            return Status.FAILURE
+        self.slip_mm = y0 - y1
+        self.shear_after_mm = y1
+        lim = prm["check_slip_mm"]
+        text = (f"the marker shear along the fingers went {y0:+.2f} -> {y1:+.2f} mm during "
+                f"the {prm['retreat_m']:g} m lift")
+        if self.slip_mm < lim or y1 >= 0.0:
+            self.feedback_message = (f"cable not seated: {text} (seated: a drop >= {lim:g} mm, "
+                                     "check_slip_mm, to below 0; the cable came up with the "
+                                     "fingers, nothing held it down)")
+            return Status.FAILURE
+        self.feedback_message = f"seated: {text}: the clip held the cable down"
+        return Status.SUCCESS
+
+    def _verdict_side_force(self) -> Status:
+        prm = self.params
+        if self.method == "none":
+            self.feedback_message = "pressed (no seat check)"
+            return Status.SUCCESS
         tries = ", ".join(f"{o * 1e3:+.0f} mm: {f:.3f} N" for o, f in self.attempt_log)
-        if prm["check_m"] > 0.0 and self.side_force_n < prm["check_min_n"]:
+        if self.side_force_n < prm["check_min_n"]:
             self.feedback_message = (
                 f"cable not seated: moved {prm['check_m']:g} m to the side of the slot, the "
                 f"cable held the fingers back with {self.side_force_n:.3f} N < check_min_n "
                 f"{prm['check_min_n']:g} N ({len(self.attempt_log)} attempt(s) across the "
                 f"slot: {tries})")
             return Status.FAILURE
-        if prm["check_m"] <= 0.0:
-            self.feedback_message = "pressed (no seat check)"
-            return Status.SUCCESS
         self.feedback_message = (f"seated: the clip held the cable against the side move with "
                                  f"{self.side_force_n:.3f} N (attempts: {tries})")
         return Status.SUCCESS

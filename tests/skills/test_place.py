@@ -31,6 +31,7 @@ def test_place_on_fixture_seats_the_cable_and_the_demo_follows_on(seed):
     assert seated_during["PlaceOnFixture"][-1]       # seated when the press ends
     assert all(seated_during["follow_second_direction"])  # and it stays seated
     place = _place_node(ep)
+    assert place.method == "side_force"
     assert place.side_force_n >= place.params["check_min_n"], place.feedback_message
     m = gt.metrics()
     assert m["seated_fixtures"] == ["clip_b"]
@@ -54,3 +55,40 @@ def test_place_on_fixture_fails_from_sensing_when_the_clip_is_not_where_it_press
     assert place.status == Status.FAILURE, place.feedback_message
     assert "cable not seated" in place.feedback_message
     assert ep.status == Status.FAILURE
+
+
+def _variant(tmp_path, old: str, new: str, name: str):
+    text = (TREES / "cable_routing.yaml").read_text()
+    changed = text.replace(old, new)
+    assert changed != text
+    path = tmp_path / name
+    path.write_text(changed)
+    load_tree(path)   # still a valid tree
+    return path
+
+
+def test_the_slip_check_reads_the_clip_holding_the_cable_down(tmp_path):
+    """`check: slip` on the demo (nominal scene): the cable is seated (ground truth) and
+    during the lift with the lightened grip it slides through the grasp, the marker shear
+    along the fingers reverses (drop >= check_slip_mm, ending below 0) and the skill passes;
+    the side move did not run."""
+    path = _variant(tmp_path, "press_s: 1.0}", "press_s: 1.0, check: slip}", "slip.yaml")
+    ep = run_tree(path, seed=0, max_sim_s=60.0)
+    place = _place_node(ep)
+    assert place.method == "slip"
+    assert ep.bundle.ground_truth.metrics()["ever_seated_fixtures"] == ["clip_b"]
+    assert place.status == Status.SUCCESS, place.feedback_message
+    assert place.slip_mm >= place.params["check_slip_mm"] and place.shear_after_mm < 0.0
+    assert not place.attempt_log
+
+
+def test_with_blank_tactile_frames_the_slip_check_falls_back_to_the_servo_forces(tmp_path):
+    """`--tactile off` (placeholder frames): the sensors never report contact, so the slip
+    check cannot run; PlaceOnFixture checks with the side move's servo forces instead (the
+    same tree with the estimate off, not a weaker one)."""
+    path = _variant(tmp_path, "press_s: 1.0}", "press_s: 1.0, check: slip}", "slip.yaml")
+    ep = run_tree(path, seed=0, max_sim_s=60.0, tactile="placeholder")
+    place = _place_node(ep)
+    assert place.method == "side_force"
+    assert place.attempt_log, "the side move ran"
+    assert (place.status == Status.SUCCESS) == (place.side_force_n >= place.params["check_min_n"])
