@@ -1,9 +1,9 @@
 """The one seam between skills and the world: the backend interface.
 
-Skills talk to a :class:`Backend` only. The simulation (``sim.backend``) and the real
-robot (``routing.hardware``) implement it identically. Ground truth lives behind a
-separate interface, :class:`GroundTruth`, that only the runner (for metrics) and tests
-receive; skills never get a reference to it.
+Skills talk to a :class:`Backend` only. The simulation and the real robot (the hardware
+package) implement it identically; the application layer registers their factories.
+Ground truth lives behind a separate interface, :class:`GroundTruth`, that only the runner
+(for metrics) and tests receive; skills never get a reference to it.
 
 Conventions (see docs/architecture.md):
 
@@ -28,30 +28,22 @@ from typing import Any, Literal, Protocol, runtime_checkable
 import numpy as np
 
 from routing.errors import BackendError, choices
+from routing.robot_description import (  # noqa: F401 - re-exported: the robot's names
+    ARM_JOINT_NAMES,
+    HAND_COMMAND_RATE_HZ,
+    HAND_FRAME,
+    HAND_JOINT_NAMES,
+    HAND_KP_NM_PER_RAD,
+    INDEX_JOINT_NAMES,
+    INDEX_TIP_FRAME,
+    ROBOT_JOINT_NAMES,
+    TACTILE_SHAPE,
+    THUMB_JOINT_NAMES,
+    THUMB_TIP_FRAME,
+    TIP_FRAMES,
+)
 
 log = logging.getLogger(__name__)
-
-ARM_JOINT_NAMES: tuple[str, ...] = tuple(f"joint_{i}" for i in range(1, 7))
-INDEX_JOINT_NAMES: tuple[str, ...] = ("1", "0", "2", "3")
-THUMB_JOINT_NAMES: tuple[str, ...] = ("12", "13", "14", "15")
-HAND_JOINT_NAMES: tuple[str, ...] = INDEX_JOINT_NAMES + THUMB_JOINT_NAMES
-#: The 14 IK variables, in order: arm, index, thumb.
-ROBOT_JOINT_NAMES: tuple[str, ...] = ARM_JOINT_NAMES + HAND_JOINT_NAMES
-
-#: Frame (MJCF site / pinocchio frame) names shared by the model, the IK and the backend.
-HAND_FRAME = "palm_lower"
-INDEX_TIP_FRAME = "finger0_tip_center"
-THUMB_TIP_FRAME = "thumb_tip_center"
-TIP_FRAMES: tuple[str, str] = (INDEX_TIP_FRAME, THUMB_TIP_FRAME)
-
-#: Highest rate at which the LEAP Hand accepts position commands (Dynamixel bus), Hz.
-HAND_COMMAND_RATE_HZ = 90.0
-
-TACTILE_SHAPE: tuple[int, int] = (240, 320)
-
-#: Stiffness of the LEAP Hand's current-based position loop with the LEAP default P gain,
-#: N m/rad (derivation: sim/models/fanuc_leaphand/README.md). Eq. (2) divides by it.
-HAND_KP_NM_PER_RAD = 2.12
 
 SafePolicy = Literal["open", "hold"]
 
@@ -284,14 +276,20 @@ class BackendBundle:
 
 
 #: Backend factories by name: "module:function" called as f(scene=..., seed=..., **options).
-BACKEND_FACTORIES: dict[str, str] = {
-    "sim": "sim.backend:create",
-    "hardware": "routing.hardware:create",
-}
+#: Empty in the core: the application layer (``routing.app.compose``) registers "sim" and
+#: "hardware"; tests and experiments may add their own.
+BACKEND_FACTORIES: dict[str, str] = {}
+
+
+def register_backend(name: str, factory: str) -> None:
+    """Register (or keep) the backend factory ``"module:function"`` under ``name``."""
+    if ":" not in factory:
+        raise BackendError(f"backend {name!r}: factory {factory!r}; expected 'module:function'")
+    BACKEND_FACTORIES.setdefault(name, factory)
 
 
 def create_backend(name: str, **options: Any) -> BackendBundle:
-    """Create a backend by name ("sim" or "hardware")."""
+    """Create a backend by name (as registered in :data:`BACKEND_FACTORIES`, e.g. "sim")."""
     if name not in BACKEND_FACTORIES:
         raise BackendError(f"unknown backend {name!r}; {choices(BACKEND_FACTORIES)}")
     module_name, func_name = BACKEND_FACTORIES[name].split(":")

@@ -5,6 +5,10 @@ Each command lives in its own module, imported only when the command runs, so th
 A command module provides ``configure(parser)`` and ``main(args) -> int``; several
 commands may share a module through a name prefix (``<prefix>_configure``/``<prefix>_main``).
 
+The command line is part of the application layer (with ``routing/app``): the only place,
+with it, that names ``sim``, the hardware backend and ``skills``. :func:`main` wires the core
+to them first (:func:`routing.app.compose`).
+
 Errors a user can cause (:class:`routing.errors.RoutingError`) are printed as one message
 and exit with status 2; anything else is reported as an internal error with a hint to
 re-run with ``--debug`` for the traceback.
@@ -17,6 +21,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from routing.app import compose
 from routing.errors import RoutingError
 
 # command path -> (module, function prefix, one-line help)
@@ -54,9 +59,10 @@ COMMANDS.update({
 
 # LEAP Hand servo bus: EEPROM set-up (never done at run start) and the 90 Hz loop benchmark
 COMMANDS.update({
-    ("hardware", "configure"): ("routing.leap_hand", "configure",
+    ("hardware", "configure"): ("routing.hardware.hand_commands", "configure",
                                 "write the LEAP Hand servos' EEPROM registers (once per hand)"),
-    ("bench", "hand"): ("routing.leap_hand", "bench", "time the LEAP Hand's 90 Hz sync write + read"),
+    ("bench", "hand"): ("routing.hardware.hand_commands", "bench",
+                        "time the LEAP Hand's 90 Hz sync write + read"),
 })
 
 GROUP_HELP = {
@@ -157,6 +163,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.print_help()
             return 0 if not argv or argv == ["--debug"] else 2
         module, prefix, _ = args._command
+        compose()
         run = getattr(_lazy_module(module), f"{prefix}_main")
         code = int(run(args) or 0)
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit

@@ -41,6 +41,7 @@ from multiprocessing.connection import wait as mp_wait
 from pathlib import Path
 from typing import Any
 
+from routing.composition import compose_worker, composer
 from routing.errors import ConfigError, choices
 
 ENGINES = ("local", "ray")
@@ -148,10 +149,12 @@ def _failed(reason: str, status: str = "ERROR") -> dict[str, Any]:
 # ---------------------------------------------------------------------------- local engine
 
 
-def _worker_main(conn: Any, env: dict[str, str]) -> None:
-    """A local worker: run tasks sent on ``conn`` until it receives None."""
+def _worker_main(conn: Any, env: dict[str, str], composer_spec: str | None = None) -> None:
+    """A local worker: run tasks sent on ``conn`` until it receives None. ``composer_spec`` wires
+    the worker as the parent was (routing.composition)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
     os.environ.update(env)
+    compose_worker(composer_spec)
     while True:
         try:
             task = conn.recv()
@@ -172,7 +175,7 @@ def _worker_main(conn: Any, env: dict[str, str]) -> None:
 class _Worker:
     def __init__(self, ctx: Any, env: dict[str, str]):
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_worker_main, args=(child, env), daemon=True)
+        self.proc = ctx.Process(target=_worker_main, args=(child, env, composer()), daemon=True)
         self.proc.start()
         child.close()
         self.task: Task | None = None
@@ -255,7 +258,8 @@ def _run_local(tasks: list[Task], workers: int, wall_limit_s: float | None,
 # ---------------------------------------------------------------------------- ray engine
 
 
-def _ray_call(task: Task) -> dict[str, Any]:
+def _ray_call(task: Task, composer_spec: str | None = None) -> dict[str, Any]:
+    compose_worker(composer_spec)
     return call_task(task)
 
 
@@ -282,7 +286,7 @@ def _run_ray(tasks: list[Task], workers: int, wall_limit_s: float | None,
         while pending or running:
             while pending and len(running) < workers:
                 t = pending.pop()
-                running[remote.remote(t)] = (t, time.perf_counter())
+                running[remote.remote(t, composer())] = (t, time.perf_counter())
             done, _ = ray.wait(list(running), num_returns=1, timeout=0.5)
             for ref in done:
                 task, t0 = running.pop(ref)

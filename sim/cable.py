@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from routing.errors import ConfigError
+from routing.robot_description import GEL_SIZE_M
 from routing.scene import CableConfig, ClampConfig, SceneConfig, TableConfig
 
 #: Contact parameters of every cable contact (the cable has the highest priority but fixtures).
@@ -247,8 +248,7 @@ def closest_point(points: np.ndarray, query: np.ndarray) -> tuple[np.ndarray, fl
 
 # --------------------------------------------------------------------------- V-pad test rig
 
-#: GelSight Mini gel area (m): 14.3 mm along the sensor x axis, 18.6 mm along y.
-GEL_SIZE_M: tuple[float, float] = (0.0143, 0.0186)
+# GelSight Mini gel area GEL_SIZE_M (m): routing.robot_description.
 
 
 def v_pads_frames(center_w: np.ndarray, opening_rad: float, radius_m: float,

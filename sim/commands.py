@@ -349,13 +349,13 @@ def record_main(args: argparse.Namespace) -> int:
 
 def bench_tactile_configure(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``routing bench tactile-sim``."""
-    from sim.gelsight import bench_tactile_configure as configure
+    from sim.gelsight_bench import bench_tactile_configure as configure
 
     configure(parser)
 
 
 def bench_tactile_main(args: argparse.Namespace) -> int:
     """Time the GelSight simulation (ms per pair of frames)."""
-    from sim.gelsight import bench_tactile_main as run
+    from sim.gelsight_bench import bench_tactile_main as run
 
     return run(args)

@@ -5,7 +5,7 @@ what the simulated world merges its scene into); ``SCENE_XML`` adds a floor and 
 Sources, frames, gains and every detail that differs from the authors' URDF are documented in
 ``sim/models/fanuc_leaphand/README.md``.
 
-Names are those of :mod:`routing.backend` (re-exported here). Units: rad, N m, m, s.
+Names are those of :mod:`routing.robot_description` (re-exported here). Units: rad, N m, m, s.
 Importing this module does not import MuJoCo (the hardware backend only needs the paths and
 constants); the functions that compile or inspect a model import it when called.
 """
@@ -18,21 +18,25 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from routing.backend import (
+from routing.backend import JointLimits
+from routing.errors import ModelError, choices
+from routing.robot_description import (
     ARM_JOINT_NAMES,
+    GEL_SIZE_M,
+    GEL_THICKNESS_M,
     HAND_COMMAND_RATE_HZ,
     HAND_FRAME,
     HAND_JOINT_NAMES,
     HAND_KP_NM_PER_RAD,
+    HOME_KEY,
+    HOME_Q_RAD,
     INDEX_JOINT_NAMES,
     INDEX_TIP_FRAME,
     ROBOT_JOINT_NAMES,
     THUMB_JOINT_NAMES,
     THUMB_TIP_FRAME,
     TIP_FRAMES,
-    JointLimits,
 )
-from routing.errors import ModelError, choices
 
 if TYPE_CHECKING:
     import mujoco
@@ -89,12 +93,9 @@ SITE_NAMES: tuple[str, ...] = (HAND_FRAME, INDEX_TIP_FRAME, THUMB_TIP_FRAME)
 #: Gel pad geoms (box, default class "gel"), index = sensor 0, thumb = sensor 1.
 GEL_GEOM_NAMES: tuple[str, str] = ("index_gel", "thumb_gel")
 GEL_CLASS = "gel"
-#: Gel contact surface (x, y) extent in the sensor frame, m (14.3 mm along x, 18.6 mm along y).
-GEL_SIZE_M: tuple[float, float] = (0.0143, 0.0186)
-#: Gel pad thickness, m: the pad occupies -GEL_THICKNESS_M <= z <= 0 of the sensor frame.
-GEL_THICKNESS_M = 0.003
+# GEL_SIZE_M, GEL_THICKNESS_M: routing.robot_description (re-exported here).
 
-# HAND_KP_NM_PER_RAD (routing.backend, re-exported here) is the hand actuators' kp in the MJCF;
+# HAND_KP_NM_PER_RAD (routing.robot_description, re-exported here) is the hand actuators' kp in the MJCF;
 # the paper's force control q_d = q + kp^-1 J^T F uses it (README "Actuation": derivation).
 #: Velocity gain of the hand servos, N m s/rad.
 HAND_KV_NM_S_PER_RAD = 0.08
@@ -103,15 +104,7 @@ HAND_TORQUE_LIMIT_NM = 0.35
 #: Arm position-servo stiffness, N m/rad, joint_1..joint_6.
 ARM_KP_NM_PER_RAD: tuple[float, ...] = (1.0e5, 1.0e5, 1.0e5, 2.0e4, 2.0e4, 2.0e4)
 
-#: Keyframe with the paper's initial configuration.
-HOME_KEY = "home"
-#: The paper's initial joints (ROBOT_JOINT_NAMES order), rad.
-HOME_Q_RAD: np.ndarray = np.array(
-    [0.0, 0.0, 0.0, 0.0, -np.pi / 2, 0.0,
-     1.8714565, 0.11044662, -0.48933986, 0.15493207,
-     1.57079637, 0.00460194, 0.61359233, -0.6304661]
-)
-HOME_Q_RAD.setflags(write=False)
+# HOME_KEY, HOME_Q_RAD (the keyframe's joints): routing.robot_description (re-exported here).
 
 
 def load_model(path: Path | str = ROBOT_XML) -> mujoco.MjModel:

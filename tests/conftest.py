@@ -7,6 +7,13 @@ from pathlib import Path
 
 import pytest
 
+from routing.app import compose
+
+# The tests run the core wired as the command line wires it: the backends "sim" and "hardware",
+# the skills package and the project's robot model (routing/app). Test behaviours register in
+# tests/tree/conftest.py (and in subprocesses with ROUTING_TEST_SKILLS=1).
+compose()
+
 # Headless machines (CI) render with EGL on the CPU; a desktop keeps its own GL choice.
 if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")

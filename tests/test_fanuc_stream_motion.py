@@ -25,7 +25,7 @@ import pytest
 
 from routing.backend import HAND_JOINT_NAMES, TactileFrame
 from routing.errors import BackendError, ConfigError
-from routing.fanuc_stream_motion import (
+from routing.hardware.fanuc_stream_motion import (
     STREAM_MOTION_PORT,
     AxisLimits,
     FanucStreamMotionArm,
@@ -506,7 +506,7 @@ class _FakeHand:
 
     @property
     def reading(self):
-        from routing.leap_hand import HandReading
+        from routing.hardware.leap_hand import HandReading
 
         n = len(HAND_JOINT_NAMES)
         return HandReading(self.q.copy(), np.zeros(n), np.zeros(n), time.monotonic())
@@ -605,7 +605,7 @@ def test_the_documented_hardware_file_block_loads_and_drives_the_emulator(tmp_pa
     class and its options construct a working driver (host/port pointed at the emulator)."""
     import re
 
-    from routing.hardware import HardwareConfig, _load_object
+    from routing.hardware.backend import HardwareConfig, _load_object
 
     doc = (Path(__file__).resolve().parents[1] / "docs" / "fanuc.md").read_text()
     block = re.search(r"```yaml\n(.*?)```", doc, re.S).group(1)
@@ -631,7 +631,7 @@ def test_a_process_that_exits_without_close_still_stops_the_arm(emulator_factory
 
     emu = emulator_factory()
     code = ("import numpy as np\n"
-            "from routing.fanuc_stream_motion import FanucStreamMotionArm\n"
+            "from routing.hardware.fanuc_stream_motion import FanucStreamMotionArm\n"
             f"arm = FanucStreamMotionArm(host='127.0.0.1', port={emu.port}, "
             "max_missed_status=5, late_factor=3.0)\n"
             "arm.write(arm.read()[0] + np.radians(3.0))\n"

@@ -2,7 +2,7 @@
 
 Pure pinocchio + numpy/scipy; never imports MuJoCo or ``sim``.
 
-    kin = RobotKinematics()                       # project MJCF, else the reference URDF
+    kin = RobotKinematics(backend.robot_model_path())  # or a path; default: docs/ik.md
     objs = [TipPoseInWorld("index", T_w, [100, 100, 100, 1, 1, 1]), ...]
     res = solve(kin, q0_rad, objs, method="fast")  # or "slsqp" (paper), "dls" (baseline)
     res.q_rad, res.weighted_error, res.iterations, res.status, res.converged

@@ -5,14 +5,14 @@ The model is reduced to the 14 IK variables (:data:`routing.backend.ROBOT_JOINT_
 returned from this module are always in ``joint_names`` order, rad. World frame W is the
 model's root frame; frame poses are 4x4 homogeneous matrices (m, rad).
 
-This module never imports MuJoCo or ``sim``; it only looks up the *path* of the project
-MJCF through ``importlib.util.find_spec("sim")`` (which does not execute the package).
+This module never imports MuJoCo or a backend. Without a ``path``, the model is
+:func:`routing.robot_description.default_model_path` (the project MJCF registered by the
+application layer, else the authors' reference URDF).
 """
 
 from __future__ import annotations
 
 import ctypes
-import importlib.util
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,41 +22,13 @@ import pinocchio as pin
 
 from routing.backend import HAND_FRAME, ROBOT_JOINT_NAMES, TIP_FRAMES
 from routing.errors import ModelError, choices
+from routing.robot_description import (  # noqa: F401 - re-exported
+    default_model_path,
+    reference_urdf_path,
+)
 
-#: Location of the project robot model inside the ``sim`` package.
-PROJECT_MJCF_RELATIVE = Path("models") / "fanuc_leaphand" / "fanuc_leaphand.xml"
 #: Frames every model used by the IK must have.
 REQUIRED_FRAMES: tuple[str, ...] = (HAND_FRAME, *TIP_FRAMES)
-
-
-def project_mjcf_path() -> Path | None:
-    """Path of ``sim/models/fanuc_leaphand/fanuc_leaphand.xml`` when it exists, else None."""
-    spec = importlib.util.find_spec("sim")
-    if spec is None or not spec.submodule_search_locations:
-        return None
-    for loc in spec.submodule_search_locations:
-        path = Path(loc) / PROJECT_MJCF_RELATIVE
-        if path.is_file():
-            return path
-    return None
-
-
-def reference_urdf_path() -> Path | None:
-    """The authors' URDF at ``<repo>/../shared/reference/fanuc_leaphand.urdf`` if present."""
-    repo_root = Path(__file__).resolve().parents[2]
-    path = repo_root.parent / "shared" / "reference" / "fanuc_leaphand.urdf"
-    return path if path.is_file() else None
-
-
-def default_model_path() -> Path:
-    """The project MJCF if it exists, else the reference URDF; ModelError if neither."""
-    for path in (project_mjcf_path(), reference_urdf_path()):
-        if path is not None:
-            return path
-    raise ModelError(
-        f"no robot model found: neither sim/{PROJECT_MJCF_RELATIVE.as_posix()} nor "
-        "../shared/reference/fanuc_leaphand.urdf exists; pass path=<.xml or .urdf>"
-    )
 
 
 def _load_full_model(path: Path) -> pin.Model:

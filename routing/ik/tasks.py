@@ -31,13 +31,11 @@ from routing.ik.objectives import (
     TipPoseInWorld,
 )
 from routing.ik.solvers import IKResult, solve
+from routing.robot_description import HOME_Q_RAD
 
-#: Initial joints of both experiments (ROBOT_JOINT_NAMES order: arm, index 1,0,2,3, thumb).
-INITIAL_Q_RAD = np.array([
-    0.0, 0.0, 0.0, 0.0, -np.pi / 2, 0.0,
-    1.8714565, 0.11044662, -0.48933986, 0.15493207,
-    1.57079637, 0.00460194, 0.61359233, -0.6304661,
-])
+#: Initial joints of both experiments (ROBOT_JOINT_NAMES order: arm, index 1,0,2,3, thumb): the
+#: robot's home pose, :data:`routing.robot_description.HOME_Q_RAD` (a writable copy).
+INITIAL_Q_RAD = HOME_Q_RAD.copy()
 #: The authors' code narrows the index abduction joint "0" to +-pi/4 (URDF: +-1.047).
 AUTHORS_BOUND_OVERRIDES: dict[str, tuple[float, float]] = {"0": (-np.pi / 4, np.pi / 4)}
 #: Point of each tip frame at which the V-shape errors are measured, m (tip frame).

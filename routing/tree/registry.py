@@ -30,8 +30,9 @@ must call ``super().setup(**kwargs)``. An exception raised in a skill's ``initia
 ``update`` or ``terminate`` turns into FAILURE of that skill; the error is kept in
 ``self.error`` and reported by the runner.
 
-:func:`load_skills` imports the ``skills`` package (and all its modules) so that their
-``@register_skill`` decorators run.
+:func:`load_skills` imports the registered skill packages (and all their modules) so that
+their ``@register_skill`` decorators run; the application layer registers the project's
+package (:func:`register_skill_package`).
 """
 
 from __future__ import annotations
@@ -39,7 +40,6 @@ from __future__ import annotations
 import importlib
 import json
 import math
-import os
 import pkgutil
 import traceback
 from collections.abc import Callable, Iterable
@@ -495,29 +495,41 @@ def get_skill(name: str) -> type[Skill] | None:
 
 _LOADED: set[str] = set()
 
+#: Packages whose modules :func:`load_skills` imports; the application layer registers the
+#: project's skill package (``routing.app.compose``).
+SKILL_PACKAGES: list[str] = []
 
-def load_skills(package: str = "skills", extra_modules: Iterable[str] = ()) -> dict[str, type[Skill]]:
-    """Import the ``skills`` package and its modules so they register; return the registry.
+def register_skill_package(package: str) -> None:
+    """Add ``package`` to the packages :func:`load_skills` imports (once)."""
+    if package not in SKILL_PACKAGES:
+        SKILL_PACKAGES.append(package)
 
-    With the environment variable ``ROUTING_TEST_SKILLS=1`` the test behaviours of
-    :mod:`routing.tree.testing` are registered too (group "testing").
+
+def _import_package(package: str) -> None:
+    if package in _LOADED:
+        return
+    try:
+        pkg = importlib.import_module(package)
+    except ModuleNotFoundError:
+        pkg = None
+    if pkg is not None and hasattr(pkg, "__path__"):
+        for info in pkgutil.walk_packages(pkg.__path__, prefix=f"{package}."):
+            try:
+                importlib.import_module(info.name)
+            except Exception as exc:  # noqa: BLE001 - report which skill module is broken
+                raise ConfigError(f"could not import skill module {info.name}: "
+                                  f"{type(exc).__name__}: {exc}") from exc
+    _LOADED.add(package)
+
+
+def load_skills(package: str | None = None, extra_modules: Iterable[str] = ()) -> dict[str, type[Skill]]:
+    """Import the skill packages and their modules so they register; return the registry.
+
+    ``package`` None: every package of :data:`SKILL_PACKAGES` (registered by the application
+    layer). ``extra_modules`` are imported too.
     """
-    if package not in _LOADED:
-        try:
-            pkg = importlib.import_module(package)
-        except ModuleNotFoundError:
-            pkg = None
-        if pkg is not None and hasattr(pkg, "__path__"):
-            for info in pkgutil.walk_packages(pkg.__path__, prefix=f"{package}."):
-                try:
-                    importlib.import_module(info.name)
-                except Exception as exc:  # noqa: BLE001 - report which skill module is broken
-                    raise ConfigError(f"could not import skill module {info.name}: "
-                                      f"{type(exc).__name__}: {exc}") from exc
-        _LOADED.add(package)
-    if os.environ.get("ROUTING_TEST_SKILLS") == "1":
-        from routing.tree.testing import register_testing_skills
-        register_testing_skills()
+    for pkg in ([package] if package is not None else list(SKILL_PACKAGES)):
+        _import_package(pkg)
     for module in extra_modules:
         importlib.import_module(module)
     return registered_skills()

@@ -17,7 +17,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import dxl_emulator  # noqa: E402
 
-from routing.leap_hand import LeapHandSettings, bench_loop  # noqa: E402
+from routing.hardware.leap_hand import LeapHandSettings, bench_loop  # noqa: E402
 
 
 def main() -> int:

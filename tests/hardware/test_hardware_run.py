@@ -14,9 +14,9 @@ import numpy as np
 import py_trees
 import pytest
 
-from routing import hardware
+from routing.app import create_hardware
 from routing.errors import BackendError
-from routing.leap_hand import ADDR_GOAL_POSITION, ADDR_TORQUE_ENABLE, rad_to_ticks
+from routing.hardware.leap_hand import ADDR_GOAL_POSITION, ADDR_TORQUE_ENABLE, rad_to_ticks
 from routing.tactile import gelsight_mini
 from routing.tree import testing as tree_testing
 from routing.tree.loader import load_tree
@@ -209,7 +209,7 @@ def test_dead_servo_fails_the_run_and_the_others_are_left_per_policy(tmp_path, e
 def test_failed_start_with_a_dead_servo_stops_the_arm_and_opens_no_camera(tmp_path, emu, devices):
     emu.set(5, dies_on_torque_on=True)
     with pytest.raises(BackendError) as info:
-        hardware.create(hardware_config=hardware_file(tmp_path, emu))
+        create_hardware(hardware_config=hardware_file(tmp_path, emu))
     msg = str(info.value)
     assert msg.startswith(f"hardware start failed at LEAP Hand on {emu.path}: LEAP Hand start failed: "
                           "servo 5: writing Torque Enable (64) = 1 failed")
@@ -221,7 +221,7 @@ def test_failed_start_with_a_dead_servo_stops_the_arm_and_opens_no_camera(tmp_pa
 
 def test_failed_start_with_a_missing_camera_undoes_hand_arm_and_first_camera(tmp_path, emu, devices):
     with pytest.raises(BackendError) as info:
-        hardware.create(hardware_config=hardware_file(tmp_path, emu, cameras=("cam0", "missing")))
+        create_hardware(hardware_config=hardware_file(tmp_path, emu, cameras=("cam0", "missing")))
     msg = str(info.value)
     assert msg.startswith("hardware start failed at GelSight Minis (tactile:): GelSight 1: "
                           "cannot open camera 'missing'; undone: GelSight 0 released; ")
@@ -234,7 +234,7 @@ def test_failed_start_with_a_missing_camera_undoes_hand_arm_and_first_camera(tmp
 
 def test_a_healthy_run_reads_present_current_through_the_backend(tmp_path, emu, devices):
     emu.set(1, stop_ticks=int(rad_to_ticks(0.2)))
-    bundle = hardware.create(hardware_config=hardware_file(tmp_path, emu))
+    bundle = create_hardware(hardware_config=hardware_file(tmp_path, emu))
     backend = bundle.backend
     try:
         backend.command_hand(np.full(8, 0.4))
@@ -265,7 +265,7 @@ def test_the_fanuc_arm_and_the_leap_bus_together_a_controller_alarm_ends_failure
     emu.set(1, stop_ticks=int(rad_to_ticks(0.2)))
     controller = j519.FakeJ519(override_from=(60, {"robot_status": 0x01}))
     try:
-        arm = ('{driver: "routing.fanuc_stream_motion:FanucStreamMotionArm", options: '
+        arm = ('{driver: "routing.hardware.fanuc_stream_motion:FanucStreamMotionArm", options: '
                f'{{host: 127.0.0.1, port: {controller.port}, connect_timeout_s: 0.5, '
                'max_missed_status: 5, late_factor: 3.0}}')
         hw = hardware_file(tmp_path, emu, watchdog_s=0.15, arm=arm)

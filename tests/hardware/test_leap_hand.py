@@ -1,4 +1,4 @@
-"""The LEAP Hand driver (routing.leap_hand) with the real dynamixel-sdk against the bus emulator:
+"""The LEAP Hand driver (routing.hardware.leap_hand) with the real dynamixel-sdk against the bus emulator:
 registers written at start-up, the per-cycle traffic, retries, the watchdog's faults, the safe
 policies, a failed start's undo, the EEPROM configure step and the latency-timer check."""
 
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from routing.errors import BackendError
-from routing.leap_hand import (
+from routing.hardware.leap_hand import (
     ADDR_CURRENT_LIMIT,
     ADDR_GOAL_CURRENT,
     ADDR_GOAL_POSITION,
@@ -380,12 +380,12 @@ def test_latency_timer_check_warns_above_1_ms_with_the_fix(tmp_path, caplog):
     (sysfs / "ttyUSB0" / "latency_timer").write_text("16\n")
     port = tmp_path / "by-id-leap"
     port.symlink_to(tmp_path / "ttyUSB0")  # /dev/serial/by-id links resolve to the tty
-    with caplog.at_level(logging.WARNING, logger="routing.leap_hand"):
+    with caplog.at_level(logging.WARNING, logger="routing.hardware.leap_hand"):
         assert check_latency_timer(str(port), sysfs) == 16
     assert "latency timer of 16 ms" in caplog.text and "echo 1 | sudo tee" in caplog.text
     (sysfs / "ttyUSB0" / "latency_timer").write_text("1\n")
     caplog.clear()
-    with caplog.at_level(logging.WARNING, logger="routing.leap_hand"):
+    with caplog.at_level(logging.WARNING, logger="routing.hardware.leap_hand"):
         assert check_latency_timer(str(port), sysfs) == 1
     assert not caplog.text
     assert check_latency_timer("/dev/pts/77", sysfs) is None

@@ -12,6 +12,7 @@ from routing.ik.tasks import INITIAL_Q_RAD
 
 
 def test_default_is_the_project_mjcf(repo_root):
+    """The default model is the one the application layer registers (tests/conftest.py composes)."""
     path = default_model_path()
     assert path == repo_root / "sim" / "models" / "fanuc_leaphand" / "fanuc_leaphand.xml"
     kin = RobotKinematics()
@@ -76,9 +77,23 @@ def test_ik_imports_neither_mujoco_nor_sim():
     import subprocess
     import sys
 
+    model = default_model_path()  # the project MJCF, given as a path: the IK never looks for it
     code = ("import sys, routing.ik, routing.ik.bench, routing.ik.tasks; "
-            "from routing.ik import RobotKinematics; RobotKinematics(); "
+            f"from routing.ik import RobotKinematics; RobotKinematics({str(model)!r}); "
             "bad = [m for m in sys.modules if m == 'mujoco' or m == 'sim' or m.startswith('sim.')]; "
             "print(bad)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+def test_without_a_registered_model_the_default_is_the_reference_urdf_or_a_clear_error(monkeypatch):
+    from routing import robot_description as rd
+    from routing.errors import ModelError
+
+    monkeypatch.setattr(rd, "_default_model_path", None)
+    ref = rd.reference_urdf_path()
+    if ref is not None:
+        assert default_model_path() == ref
+    else:
+        with pytest.raises(ModelError, match="no robot model found"):
+            default_model_path()

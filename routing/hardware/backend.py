@@ -3,10 +3,10 @@
 It implements :class:`routing.backend.Backend` over three small driver interfaces so that each
 device can be replaced without touching the skills:
 
-- :class:`HandDriver`: :class:`routing.leap_hand.LeapHandDriver` talks to the LEAP Hand's 16
+- :class:`HandDriver`: :class:`routing.hardware.leap_hand.LeapHandDriver` talks to the LEAP Hand's 16
   Dynamixel XC330 servos in current-based position mode (operating mode 5) with the integral
   gain at zero, as the paper's force control assumes; one sync write and one sync read per
-  control cycle, with a watchdog (see routing/leap_hand.py). It needs ``dynamixel-sdk``
+  control cycle, with a watchdog (see routing/hardware/leap_hand.py). It needs ``dynamixel-sdk``
   (``pip install .[hardware]``).
 - :class:`ArmDriver`: the arm's own interface (ROS, the vendor's streaming API, ...) is loaded
   from ``arm.driver: "package.module:Class"`` in the hardware file; it receives the file's
@@ -53,28 +53,12 @@ from routing.backend import (
     TactileFrame,
 )
 from routing.errors import BackendError, ConfigError, choices
-from routing.leap_hand import (  # noqa: F401 - re-exported: the hand's public names
-    ADDR_CURRENT_LIMIT,
-    ADDR_GOAL_CURRENT,
-    ADDR_GOAL_POSITION,
-    ADDR_OPERATING_MODE,
-    ADDR_POSITION_D_GAIN,
-    ADDR_POSITION_I_GAIN,
-    ADDR_POSITION_P_GAIN,
-    ADDR_PRESENT_CURRENT,
-    ADDR_PRESENT_POSITION,
-    ADDR_PRESENT_VELOCITY,
-    ADDR_TORQUE_ENABLE,
-    DXL_TICKS_PER_REV,
+from routing.hardware.leap_hand import (
     HAND_SAFE_POLICIES,
-    MODE_CURRENT_BASED_POSITION,
-    HandFault,
     HandReading,
     HandSafePolicy,
     LeapHandDriver,
     LeapHandSettings,
-    rad_to_ticks,
-    ticks_to_rad,
 )
 
 log = logging.getLogger(__name__)
@@ -413,20 +397,24 @@ def _undo(steps: list[tuple[str, Callable[[], Any]]]) -> str:
 
 
 def create(scene: Any = None, seed: int = 0, hardware_config: str | Path | None = None,
-           realtime: bool = True, **_: Any) -> BackendBundle:
-    """Backend factory for ``--backend hardware``. Devices start in the order arm, hand, cameras;
-    when one fails, the ones started are undone (cameras released, hand torqued off and its port
-    closed, arm stopped and closed) and the error says what failed and what was undone."""
+           realtime: bool = True, robot_model_path: str | Path | None = None, **_: Any) -> BackendBundle:
+    """Backend factory for ``--backend hardware``. ``robot_model_path`` is the robot's MJCF (the
+    joint limits, :meth:`Backend.robot_model_path`), given by the application layer. Devices start
+    in the order arm, hand, cameras; when one fails, the ones started are undone (cameras
+    released, hand torqued off and its port closed, arm stopped and closed) and the error says
+    what failed and what was undone."""
     if scene is not None:
         log.warning("the hardware backend ignores the tree's scene: section")
     path = hardware_config or os.environ.get("ROUTING_HARDWARE_CONFIG")
     if not path:
         raise BackendError("the hardware backend needs a hardware file: pass --hardware-config FILE "
                            "or set ROUTING_HARDWARE_CONFIG (see docs/hardware.md)")
+    if robot_model_path is None:
+        raise BackendError("the hardware backend needs the robot model (robot_model_path=<MJCF>); "
+                           "the application layer gives the project's")
+    model_path = Path(robot_model_path)
     cfg = HardwareConfig.load(Path(path))
-    from sim.robot import ROBOT_XML  # the robot description file only; no MuJoCo import
-
-    limits = limits_from_model(ROBOT_XML)
+    limits = limits_from_model(model_path)
     arm_cls = _load_object(cfg.arm_driver, "arm.driver")
     t0 = time.monotonic()
     started: list[tuple[str, Callable[[], Any]]] = []
@@ -450,7 +438,7 @@ def create(scene: Any = None, seed: int = 0, hardware_config: str | Path | None 
         raise BackendError(f"hardware start failed at {step}: {detail}; {also}: {undone}") from None
     info = {"hardware_config": str(path), "hand_latency_timer_ms": hand.latency_timer_ms,
             "safe_policy_override": cfg.safe_policy}
-    backend = HardwareBackend(arm, hand, tuple(sensors), limits, ROBOT_XML, cfg.control_rate_hz, t0=t0,
+    backend = HardwareBackend(arm, hand, tuple(sensors), limits, model_path, cfg.control_rate_hz, t0=t0,
                               hand_kp_nm_per_rad=cfg.hand.kp_nm_per_rad(),
                               safe_policy_override=cfg.safe_policy,
                               max_cycle_late_s=cfg.hand.max_cycle_late_s, info=info)
