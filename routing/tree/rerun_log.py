@@ -146,7 +146,7 @@ class RerunLog:
         except Exception:  # noqa: BLE001 - a log must never end a run
             frames = ()
         if frames:
-            from routing.tree.runner import depth_rgb
+            from routing.tree.video import depth_rgb
 
             for f, label in zip(frames, ("index", "thumb"), strict=False):
                 h, w = np.shape(f.depth)[:2]  # half size: the file stays small

@@ -42,6 +42,7 @@ from routing.errors import BackendError, RoutingError
 from routing.telemetry import telemetry_for
 from routing.tree.loader import TreeFile, _jsonable
 from routing.tree.registry import Skill
+from routing.tree.video import VideoWriter, with_tactile_inset
 
 #: Seconds of backend time between two copies of the cable polyline in samples.jsonl.
 CABLE_SAMPLE_EVERY_S = 1.0
@@ -88,58 +89,6 @@ class _TickVisitor(py_trees.visitors.VisitorBase):
         self.ticked.append(behaviour)
 
 
-class _VideoWriter:
-    """mp4 writer: imageio (ffmpeg) when available, else OpenCV's mp4v."""
-
-    def __init__(self, path: Path, fps: float):
-        self.path = path
-        self.fps = fps
-        self._imageio = None
-        self._cv = None
-        path.parent.mkdir(parents=True, exist_ok=True)
-        errors = []
-        try:
-            import imageio.v2 as iio
-            import imageio_ffmpeg  # noqa: F401 - the ffmpeg plugin's binary
-
-            self._imageio = iio.get_writer(str(path), fps=fps, codec="libx264", quality=7,
-                                           macro_block_size=8)
-        except Exception as exc:  # noqa: BLE001 - fall back to OpenCV
-            errors.append(f"imageio[ffmpeg]: {type(exc).__name__}: {exc}")
-        if self._imageio is None:
-            self._cv_errors = errors
-        #: "h264" (imageio-ffmpeg's libx264) or "mp4v" (OpenCV fallback, not played by browsers)
-        self.codec = "h264" if self._imageio is not None else "mp4v"
-        self.frames = 0
-
-    def write(self, rgb: np.ndarray) -> None:
-        frame = np.ascontiguousarray(rgb[..., :3], dtype=np.uint8)
-        if self._imageio is not None:
-            self._imageio.append_data(frame)
-        else:
-            if self._cv is None:
-                import cv2
-
-                h, w = frame.shape[:2]
-                self._cv = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*"mp4v"),
-                                           self.fps, (w, h))
-                if not self._cv.isOpened():
-                    raise BackendError(
-                        f"cannot write video {self.path}: neither imageio[ffmpeg] ("
-                        f"{'; '.join(self._cv_errors)}) nor OpenCV's mp4v writer works; "
-                        "install imageio and imageio-ffmpeg (pip install .[video])")
-            import cv2
-
-            self._cv.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
-        self.frames += 1
-
-    def close(self) -> None:
-        if self._imageio is not None:
-            self._imageio.close()
-        if self._cv is not None:
-            self._cv.release()
-
-
 def _status_name(s: Status | None) -> str:
     return "INVALID" if s is None else s.name
 
@@ -157,42 +106,6 @@ def _rounded(v: Any, digits: int = 6) -> Any:
     if isinstance(v, (np.floating, np.integer, np.bool_)):
         return _rounded(v.item(), digits)
     return v
-
-
-def depth_rgb(depth: np.ndarray, size: tuple[int, int], label: str = "") -> np.ndarray:
-    """A tactile depth image (sensor units, larger = deeper) as a (h, w, 3) uint8 colour image
-    of ``size`` = (w, h): the median (the gel's background) dark, the deepest pixel (at least
-    2 units deeper) bright."""
-    import cv2
-
-    d = np.asarray(depth, dtype=np.float32)
-    base = float(np.median(d)) if d.size else 0.0  # the gel's background (noise) level
-    top = max((float(np.max(d)) if d.size else 0.0) - base, 2.0)
-    u8 = np.clip((d - base) / top * 255.0, 0, 255).astype(np.uint8)
-    img = cv2.cvtColor(cv2.applyColorMap(u8, cv2.COLORMAP_VIRIDIS), cv2.COLOR_BGR2RGB)
-    img = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
-    if label:
-        cv2.putText(img, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1,
-                    cv2.LINE_AA)
-    return img
-
-
-def with_tactile_inset(frame: np.ndarray, backend: Any) -> np.ndarray:
-    """``frame`` with the two tactile images (index, thumb) in its top-right corner (the
-    close cameras keep the fingertips in the middle and the lower half)."""
-    f0, f1 = backend.tactile()
-    out = np.array(frame[..., :3], dtype=np.uint8)
-    h, w = out.shape[:2]
-    tw = max(32, w // 4)
-    th = tw * 3 // 4
-    margin = max(2, w // 100)
-    for k, (frame_k, label) in enumerate(((f0, "index"), (f1, "thumb"))):
-        x0 = w - (2 - k) * (tw + margin)
-        y0 = margin
-        if x0 < 0 or y0 < 0:
-            break
-        out[y0:y0 + th, x0:x0 + tw] = depth_rgb(frame_k.depth, (tw, th), label)
-    return out
 
 
 class _Sampler:
@@ -301,7 +214,7 @@ def run_tree(tree_file: TreeFile, cfg: RunConfig) -> dict[str, Any]:
 
     out_dir = cfg.out_dir
     files: list[Any] = []
-    video: _VideoWriter | None = None
+    video: VideoWriter | None = None
     rerun = None
     # one BLAS thread: the numbers of a run do not depend on the machine's core count, the
     # number of sweep workers or the engine (local pool, Ray), so episodes are reproducible
@@ -334,7 +247,7 @@ def run_tree(tree_file: TreeFile, cfg: RunConfig) -> dict[str, Any]:
                 samples_fh = open(out_dir / "samples.jsonl", "w", encoding="utf-8")  # noqa: SIM115
                 files.append(samples_fh)
         if first is not None:
-            video = _VideoWriter(cfg.video, cfg.video_fps)
+            video = VideoWriter(cfg.video, cfg.video_fps)
             if video.codec != "h264":
                 note("warning: imageio-ffmpeg is not installed, so the video is OpenCV's mp4v, "
                      "which web browsers do not play; pip install 'dlo-routing[video]' for H.264")
@@ -395,7 +308,7 @@ def _renderer(backend: Any, cfg: RunConfig):
     return frame
 
 
-def _close(bundle: BackendBundle, files: list[Any], video: _VideoWriter | None,
+def _close(bundle: BackendBundle, files: list[Any], video: VideoWriter | None,
            rerun: Any = None) -> None:
     closers = [getattr(f, "close", None) for f in files]
     closers += [getattr(video, "close", None), getattr(rerun, "close", None),
@@ -414,7 +327,7 @@ def _running_leaf(nodes: list) -> str:
 
 
 def _loop(tf: TreeFile, cfg: RunConfig, bundle: BackendBundle, ticks_fh: Any,
-          video: _VideoWriter | None, render: Any, note: Any, log: TextIO,
+          video: VideoWriter | None, render: Any, note: Any, log: TextIO,
           sampler: _Sampler) -> dict[str, Any]:
     backend = bundle.backend
     py_trees.blackboard.Blackboard.clear()
