@@ -40,7 +40,8 @@ from py_trees.common import Status
 from routing.backend import BackendBundle, create_backend
 from routing.errors import BackendError, RoutingError
 from routing.telemetry import telemetry_for
-from routing.tree.loader import TreeFile, _jsonable
+from routing.tree.criteria import _jsonable
+from routing.tree.ir import TreeFile
 from routing.tree.registry import Skill
 from routing.tree.video import VideoWriter, with_tactile_inset
 

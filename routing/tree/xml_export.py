@@ -30,7 +30,9 @@ import py_trees
 from py_trees.parsers import behaviour_tree_xml as btxml
 
 from routing.errors import ConfigError
-from routing.tree.loader import Guard, IRNode, TreeFile, _jsonable
+from routing.tree.criteria import _jsonable
+from routing.tree.ir import IRNode, TreeFile
+from routing.tree.nodes import Guard
 from routing.tree.registry import Skill, get_skill, registered_skills
 
 MAIN_TREE_ID = "MainTree"
