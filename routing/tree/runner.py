@@ -42,7 +42,8 @@ from routing.errors import BackendError, RoutingError
 from routing.telemetry import telemetry_for
 from routing.tree.criteria import _jsonable
 from routing.tree.ir import TreeFile
-from routing.tree.registry import Skill
+from routing.tree.tick_recorder import TickRecorder
+from routing.tree.tick_recorder import status_name as _status_name
 from routing.tree.video import VideoWriter, with_tactile_inset
 
 #: Seconds of backend time between two copies of the cable polyline in samples.jsonl.
@@ -88,10 +89,6 @@ class _TickVisitor(py_trees.visitors.VisitorBase):
 
     def run(self, behaviour: py_trees.behaviour.Behaviour) -> None:
         self.ticked.append(behaviour)
-
-
-def _status_name(s: Status | None) -> str:
-    return "INVALID" if s is None else s.name
 
 
 def _rounded(v: Any, digits: int = 6) -> Any:
@@ -327,233 +324,210 @@ def _running_leaf(nodes: list) -> str:
     return next((p for p, n in nodes if not n.children and n.status is Status.RUNNING), "-")
 
 
-def _loop(tf: TreeFile, cfg: RunConfig, bundle: BackendBundle, ticks_fh: Any,
-          video: VideoWriter | None, render: Any, note: Any, log: TextIO,
-          sampler: _Sampler) -> dict[str, Any]:
-    backend = bundle.backend
-    py_trees.blackboard.Blackboard.clear()
-    built = tf.build()
-    tf.seed_blackboard()
-    nodes = built.nodes
-    root = built.root
-    max_time = cfg.max_time_s if cfg.max_time_s is not None else tf.run.max_time_s
-    period = float(backend.control_period_s)
-    log_keys = tf.run.log_blackboard
-    errors: list[dict[str, Any]] = []
-    last_status: dict[int, Status] = {id(n): n.status for _, n in nodes}
-    durations: dict[int, float] = {id(n): 0.0 for _, n in nodes}
-    tick_counts: dict[int, int] = {id(n): 0 for _, n in nodes}
-    #: the status each node ended with before the final stop (SUCCESS/FAILURE survive a stop)
-    final_status: dict[int, str] = {}
-    last_failed: list[str] = []
-    stream = cfg.status_stream
-    live = stream is not None and getattr(stream, "isatty", lambda: False)()
-    frame_every = max(1, round(1.0 / (cfg.video_fps * period))) if video is not None else 0
+class _Episode:
+    """One run's loop state: set the nodes up, tick until the run ends, finish (stop what
+    runs, make the robot safe, check the backend's fault), then the result. The ticks are
+    recorded by a :class:`TickRecorder`."""
 
-    t_start = backend.time_s()
-    wall_start = time.perf_counter()
-    status = "RUNNING"
-    reason = ""
-    n_ticks = 0
+    def __init__(self, tf: TreeFile, cfg: RunConfig, bundle: BackendBundle, ticks_fh: Any,
+                 video: VideoWriter | None, render: Any, note: Any, log: TextIO,
+                 sampler: _Sampler) -> None:
+        self.tf, self.cfg, self.bundle, self.backend = tf, cfg, bundle, bundle.backend
+        self.video, self.render, self.note, self.log, self.sampler = video, render, note, log, sampler
+        py_trees.blackboard.Blackboard.clear()
+        built = tf.build()
+        tf.seed_blackboard()
+        self.nodes, self.root = built.nodes, built.root
+        self.max_time = cfg.max_time_s if cfg.max_time_s is not None else tf.run.max_time_s
+        self.period = float(self.backend.control_period_s)
+        self.rec = TickRecorder(self.nodes, self.period, ticks_fh, tf.run.log_blackboard, log)
+        self.stream = cfg.status_stream
+        self.live = self.stream is not None and getattr(self.stream, "isatty", lambda: False)()
+        self.frame_every = max(1, round(1.0 / (cfg.video_fps * self.period))) if video is not None else 0
+        self.t_start = self.backend.time_s()
+        self.wall_start = time.perf_counter()
+        self.status, self.reason = "RUNNING", ""
+        self.tree = py_trees.trees.BehaviourTree(self.root)
+        self.visitor = _TickVisitor()
+        self.tree.visitors.append(self.visitor)
+        self.last_print = 0.0
+        self.setup_wall_s = 0.0
+        self.sim_time = self.wall_time = 0.0
+        self.policy = tf.run.safe_policy
+        self.safe_error: str | None = None
 
-    def write_change(t_s: float, path: str, old: Status, new: Status, extra: dict | None = None):
-        if ticks_fh is None:
-            return
-        line: dict[str, Any] = {"t_s": round(t_s, 6), "tick": n_ticks, "path": path,
-                                "old": _status_name(old), "new": _status_name(new)}
-        if log_keys:
-            bb = {}
-            for key in log_keys:
-                if py_trees.blackboard.Blackboard.exists(key):
-                    bb[key] = _jsonable(py_trees.blackboard.Blackboard.get(key))
-            line["blackboard"] = bb
-        if extra:
-            line.update(extra)
-        ticks_fh.write(json.dumps(line) + "\n")
+    def _fail(self, status: str, reason: str, path: str | None, error: str, t_s: float) -> None:
+        self.status, self.reason = status, reason
+        self.rec.errors.append({"path": path, "error": error, "t_s": t_s})
 
-    def scan(t_s: float) -> dict[str, Any] | None:
-        """Log status changes; return the first new node error, if any."""
-        new_error = None
-        for path, node in nodes:
-            st = node.status
-            key = id(node)
-            if st is not last_status[key]:
-                extra = None
-                if isinstance(node, Skill) and node.error is not None:
-                    err = {"path": path, "error": node.error, "t_s": round(t_s, 6),
-                           "traceback": node.error_traceback}
-                    errors.append(err)
-                    node.error = None
-                    extra = {"error": err["error"]}
-                    print(f"routing run: error in {path}: {err['error']}", file=log)
-                    new_error = new_error or err
-                if st is Status.FAILURE and not node.children:
-                    msg = node.feedback_message
-                    last_failed[:] = [f"{path}" + (f" ({msg})" if msg else "")]
-                write_change(t_s, path, last_status[key], st, extra)
-                last_status[key] = st
-        return new_error
-
-    tree = py_trees.trees.BehaviourTree(root)
-    visitor = _TickVisitor()
-    tree.visitors.append(visitor)
-    last_print = 0.0
-    setup_wall_s = 0.0
-    try:
-        # ---- setup
-        if live:
-            _print_status(stream, f"setting up {len(nodes)} nodes ...")
-        for path, node in nodes:
+    def setup(self) -> None:
+        """``setup(backend=...)`` of every node; the first failure ends the run (ERROR)."""
+        if self.live:
+            _print_status(self.stream, f"setting up {len(self.nodes)} nodes ...")
+        for path, node in self.nodes:
             try:
-                node.setup(backend=backend)
+                node.setup(backend=self.backend)
             except Exception as exc:  # noqa: BLE001
-                status = "ERROR"
-                reason = f"setup of {path} failed: {type(exc).__name__}: {exc}"
-                errors.append({"path": path, "error": f"{type(exc).__name__}: {exc}", "t_s": 0.0})
-                print(f"routing run: {reason}", file=log)
+                self._fail("ERROR", f"setup of {path} failed: {type(exc).__name__}: {exc}", path,
+                           f"{type(exc).__name__}: {exc}", 0.0)
+                print(f"routing run: {self.reason}", file=self.log)
                 break
-        setup_wall_s = time.perf_counter() - wall_start
-        wall_start = time.perf_counter()  # the real-time factor counts the ticking only
-        if status == "RUNNING":
-            sampler.write(0.0, 0, "-")
-        # ---- ticks
-        while status == "RUNNING":
-            t_now = backend.time_s()
-            try:
-                tree.tick()
-            except Exception as exc:  # noqa: BLE001 - not inside a skill (guard, composite)
-                status = "ERROR"
-                reason = f"exception while ticking: {type(exc).__name__}: {exc}"
-                errors.append({"path": None, "error": f"{type(exc).__name__}: {exc}",
-                               "t_s": round(t_now - t_start, 6)})
-                print(f"routing run: {reason}", file=log)
-                break
-            n_ticks += 1
-            for node in visitor.ticked:
-                key = id(node)
-                if key in durations:
-                    durations[key] += period
-                    tick_counts[key] += 1
-            err = scan(t_now - t_start)
-            if err is not None and tf.run.on_exception == "stop":
-                status = "ERROR"
-                reason = f"exception in {err['path']}: {err['error']}"
-            try:
-                backend.step()
-            except Exception as exc:  # noqa: BLE001
-                status = "ERROR"
-                reason = f"backend step failed: {type(exc).__name__}: {exc}"
-                errors.append({"path": None, "error": reason, "t_s": round(t_now - t_start, 6)})
-                break
-            if video is not None and n_ticks % frame_every == 0:
-                try:
-                    video.write(render())
-                except RoutingError as exc:
-                    note(f"video stopped: {exc}")
-                    video = None
-            if sampler.due(n_ticks):
-                sampler.write(backend.time_s() - t_start, n_ticks, _running_leaf(nodes))
-            if status != "RUNNING":
-                break
-            if root.status is Status.SUCCESS:
-                status, reason = "SUCCESS", "the root node succeeded"
-            elif root.status is Status.FAILURE:
-                status = "FAILURE"
-                reason = "the root node failed" + (
-                    f"; last failed leaf: {last_failed[0]}" if last_failed else "")
-            elif backend.time_s() - t_start >= max_time - 1e-9:
-                status, reason = "TIMEOUT", f"time limit of {max_time:g} s reached"
-            if live and time.perf_counter() - last_print > 0.1:
-                last_print = time.perf_counter()
-                if not sampler.active or not sampler.last:
-                    sampler.read()
-                _print_status(stream, status_line(backend.time_s() - t_start, max_time,
-                                                  last_print - wall_start,
-                                                  _status_name(root.status),
-                                                  _running_leaf(nodes), sampler.last))
-    except KeyboardInterrupt:
-        status, reason = "INTERRUPTED", "interrupted by the user (Ctrl-C)"
-    finally:
-        sim_time = backend.time_s() - t_start
-        wall_time = time.perf_counter() - wall_start
-        final_status = {id(n): _status_name(n.status) for _, n in nodes}
-        # stop what is still running (terminate() hooks), then leave the robot safe
+        self.setup_wall_s = time.perf_counter() - self.wall_start
+        self.wall_start = time.perf_counter()  # the real-time factor counts the ticking only
+        if self.status == "RUNNING":
+            self.sampler.write(0.0, 0, "-")
+
+    def tick(self) -> None:
+        """One control cycle: tick the tree, record it, step the backend, video and samples,
+        then decide whether the run has ended."""
+        backend, rec = self.backend, self.rec
+        t_now = backend.time_s()
         try:
-            if root.status is Status.RUNNING:
-                root.stop(Status.INVALID)
-                scan(sim_time)
+            self.tree.tick()
+        except Exception as exc:  # noqa: BLE001 - not inside a skill (guard, composite)
+            self._fail("ERROR", f"exception while ticking: {type(exc).__name__}: {exc}", None,
+                       f"{type(exc).__name__}: {exc}", round(t_now - self.t_start, 6))
+            print(f"routing run: {self.reason}", file=self.log)
+            return
+        rec.ticked(self.visitor.ticked)
+        err = rec.scan(t_now - self.t_start)
+        if err is not None and self.tf.run.on_exception == "stop":
+            self.status = "ERROR"
+            self.reason = f"exception in {err['path']}: {err['error']}"
+        try:
+            backend.step()
         except Exception as exc:  # noqa: BLE001
-            errors.append({"path": None, "error": f"stopping the tree: {exc}",
-                           "t_s": round(sim_time, 6)})
-        policy = "hold" if status == "SUCCESS" else tf.run.safe_policy
-        safe_error = None
+            reason = f"backend step failed: {type(exc).__name__}: {exc}"
+            self._fail("ERROR", reason, None, reason, round(t_now - self.t_start, 6))
+            return
+        if self.video is not None and rec.n_ticks % self.frame_every == 0:
+            try:
+                self.video.write(self.render())
+            except RoutingError as exc:
+                self.note(f"video stopped: {exc}")
+                self.video = None
+        if self.sampler.due(rec.n_ticks):
+            self.sampler.write(backend.time_s() - self.t_start, rec.n_ticks, _running_leaf(self.nodes))
+        if self.status != "RUNNING":
+            return
+        self._decide()
+        if self.live and time.perf_counter() - self.last_print > 0.1:
+            self._print_live()
+
+    def _decide(self) -> None:
+        if self.root.status is Status.SUCCESS:
+            self.status, self.reason = "SUCCESS", "the root node succeeded"
+        elif self.root.status is Status.FAILURE:
+            failed = self.rec.last_failed
+            self.status = "FAILURE"
+            self.reason = "the root node failed" + (
+                f"; last failed leaf: {failed[0]}" if failed else "")
+        elif self.backend.time_s() - self.t_start >= self.max_time - 1e-9:
+            self.status, self.reason = "TIMEOUT", f"time limit of {self.max_time:g} s reached"
+
+    def _print_live(self) -> None:
+        self.last_print = time.perf_counter()
+        if not self.sampler.active or not self.sampler.last:
+            self.sampler.read()
+        _print_status(self.stream, status_line(self.backend.time_s() - self.t_start, self.max_time,
+                                               self.last_print - self.wall_start,
+                                               _status_name(self.root.status),
+                                               _running_leaf(self.nodes), self.sampler.last))
+
+    def finish(self) -> None:
+        """Stop what still runs (terminate() hooks), leave the robot safe, check for a fault."""
+        backend, rec, log = self.backend, self.rec, self.log
+        self.sim_time = sim_time = backend.time_s() - self.t_start
+        self.wall_time = time.perf_counter() - self.wall_start
+        rec.freeze()
+        try:
+            if self.root.status is Status.RUNNING:
+                self.root.stop(Status.INVALID)
+                rec.scan(sim_time)
+        except Exception as exc:  # noqa: BLE001
+            rec.errors.append({"path": None, "error": f"stopping the tree: {exc}",
+                               "t_s": round(sim_time, 6)})
+        self.policy = policy = "hold" if self.status == "SUCCESS" else self.tf.run.safe_policy
         try:
             backend.make_safe(policy)
         except Exception as exc:  # noqa: BLE001
-            safe_error = f"{type(exc).__name__}: {exc}"
-            print(f"routing run: make_safe({policy!r}) failed: {safe_error}", file=log)
+            self.safe_error = f"{type(exc).__name__}: {exc}"
+            print(f"routing run: make_safe({policy!r}) failed: {self.safe_error}", file=log)
         fault = _backend_fault(backend)
         if fault is not None:  # a dead bus or a tripped watchdog can never end in SUCCESS
-            status, reason = "FAILURE", f"hardware fault: {fault}"
-            errors.append({"path": None, "error": reason, "t_s": round(sim_time, 6)})
-            print(f"routing run: {reason}", file=log)
+            self._fail("FAILURE", f"hardware fault: {fault}", None, f"hardware fault: {fault}",
+                       round(sim_time, 6))
+            print(f"routing run: {self.reason}", file=log)
         try:
-            sampler.write(sim_time, n_ticks, "-", final=True)
+            self.sampler.write(sim_time, rec.n_ticks, "-", final=True)
         except Exception as exc:  # noqa: BLE001
             print(f"routing run: the last sample failed: {type(exc).__name__}: {exc}", file=log)
-        if live:
-            stream.write("\r\033[K")
-            stream.flush()
+        if self.live:
+            self.stream.write("\r\033[K")
+            self.stream.flush()
 
-    metrics = None
-    if bundle.ground_truth is not None:
-        try:
-            metrics = _jsonable(bundle.ground_truth.metrics())
-        except Exception as exc:  # noqa: BLE001
-            note(f"ground-truth metrics failed: {type(exc).__name__}: {exc}")
-    criteria = []
-    success = status == "SUCCESS"
-    if tf.success:
-        if metrics is None:
-            note("success: criteria not evaluated (this backend has no ground truth)")
-        else:
-            criteria = [c.evaluate(metrics) for c in tf.success]
-            failed = [c for c in criteria if not c["passed"]]
-            if success and failed:
-                success = False
-                reason += "; success criteria failed: " + "; ".join(
-                    criterion_text(c) for c in failed)
-    node_stats = {}
-    for path, node in nodes:
-        key = id(node)
-        before = final_status.get(key, _status_name(node.status))
-        node_stats[path] = {"sim_s": round(durations[key], 6), "ticks": tick_counts[key],
-                            "status": before, "type": _node_type(node)}
-        if before == "RUNNING":
-            node_stats[path]["stopped"] = True  # still running at the end; stopped by the runner
-    return {
-        "tree": str(tf.path),
-        "tree_name": tf.name,
-        "backend": cfg.backend,
-        "success": success,
-        "status": status,
-        "reason": reason,
-        "seed": cfg.seed,
-        "sim_time_s": round(sim_time, 6),
-        "wall_time_s": round(wall_time, 6),
-        "realtime_factor": round(sim_time / wall_time, 3) if wall_time > 0 else None,
-        "setup_wall_s": round(setup_wall_s, 6),
-        "ticks": n_ticks,
-        "control_period_s": period,
-        "max_time_s": max_time,
-        "safe_policy": policy,
-        "make_safe_error": safe_error,
-        "errors": [{k: v for k, v in e.items() if k != "traceback"} for e in errors],
-        "node_durations": node_stats,
-        "metrics": metrics,
-        "criteria": criteria,
-        "backend_info": _jsonable(bundle.info),
-    }
+    def result(self) -> dict[str, Any]:
+        """result.json's content: status, reason, times, metrics and criteria, node statistics."""
+        tf, cfg, bundle = self.tf, self.cfg, self.bundle
+        metrics = None
+        if bundle.ground_truth is not None:
+            try:
+                metrics = _jsonable(bundle.ground_truth.metrics())
+            except Exception as exc:  # noqa: BLE001
+                self.note(f"ground-truth metrics failed: {type(exc).__name__}: {exc}")
+        criteria = []
+        success = self.status == "SUCCESS"
+        reason = self.reason
+        if tf.success:
+            if metrics is None:
+                self.note("success: criteria not evaluated (this backend has no ground truth)")
+            else:
+                criteria = [c.evaluate(metrics) for c in tf.success]
+                failed = [c for c in criteria if not c["passed"]]
+                if success and failed:
+                    success = False
+                    reason += "; success criteria failed: " + "; ".join(
+                        criterion_text(c) for c in failed)
+        sim_time, wall_time = self.sim_time, self.wall_time
+        return {
+            "tree": str(tf.path),
+            "tree_name": tf.name,
+            "backend": cfg.backend,
+            "success": success,
+            "status": self.status,
+            "reason": reason,
+            "seed": cfg.seed,
+            "sim_time_s": round(sim_time, 6),
+            "wall_time_s": round(wall_time, 6),
+            "realtime_factor": round(sim_time / wall_time, 3) if wall_time > 0 else None,
+            "setup_wall_s": round(self.setup_wall_s, 6),
+            "ticks": self.rec.n_ticks,
+            "control_period_s": self.period,
+            "max_time_s": self.max_time,
+            "safe_policy": self.policy,
+            "make_safe_error": self.safe_error,
+            "errors": [{k: v for k, v in e.items() if k != "traceback"} for e in self.rec.errors],
+            "node_durations": self.rec.node_stats(),
+            "metrics": metrics,
+            "criteria": criteria,
+            "backend_info": _jsonable(bundle.info),
+        }
+
+
+def _loop(tf: TreeFile, cfg: RunConfig, bundle: BackendBundle, ticks_fh: Any,
+          video: VideoWriter | None, render: Any, note: Any, log: TextIO,
+          sampler: _Sampler) -> dict[str, Any]:
+    """Set up, tick until the run ends (or Ctrl-C), finish; return the result."""
+    run = _Episode(tf, cfg, bundle, ticks_fh, video, render, note, log, sampler)
+    try:
+        run.setup()
+        while run.status == "RUNNING":
+            run.tick()
+    except KeyboardInterrupt:
+        run.status, run.reason = "INTERRUPTED", "interrupted by the user (Ctrl-C)"
+    finally:
+        run.finish()
+    return run.result()
 
 
 def _backend_fault(backend: Any) -> str | None:
@@ -570,12 +544,6 @@ def criterion_text(c: dict[str, Any]) -> str:
     """One criterion's outcome in words: ``metric op value (actual ...)`` and its note."""
     text = f"{c['metric']} {c['op']} {c['value']!r} (actual {c['actual']!r})"
     return text + (f": {c['note']}" if c.get("note") else "")
-
-
-def _node_type(node: py_trees.behaviour.Behaviour) -> str:
-    if isinstance(node, Skill):
-        return node.SPEC.name
-    return type(node).__name__
 
 
 def status_line(sim_s: float, max_s: float, wall_s: float, root_status: str, leaf: str,
