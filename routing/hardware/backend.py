@@ -330,6 +330,8 @@ class HardwareBackend(Backend):
         return self._hand_kp
 
     def robot_model_path(self) -> Path:
+        if self._model_path is None:
+            raise BackendError("this hardware backend was made without a robot model path")
         return self._model_path
 
     def make_safe(self, policy: SafePolicy = "hold") -> None:
@@ -360,7 +362,8 @@ class HardwareBackend(Backend):
             raise BackendError(message)
 
     def close(self) -> None:
-        for dev in (self._arm, self._hand, *self._tactile):
+        devices: tuple[Any, ...] = (self._arm, self._hand, *self._tactile)
+        for dev in devices:
             try:
                 dev.close()
             except Exception as exc:  # noqa: BLE001 - closing must go on for every device

@@ -21,6 +21,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from routing.backend import HAND_FRAME, INDEX_TIP_FRAME, THUMB_TIP_FRAME, TIP_FRAMES
 from routing.errors import IKError, choices
@@ -246,7 +247,7 @@ class FramePoseInWorld(_PoseObjective):
         self,
         frame: str,
         target: np.ndarray,
-        weight: np.ndarray,
+        weight: ArrayLike,
         point_in_frame: np.ndarray | None = None,
         name: str | None = None,
     ) -> None:
@@ -277,7 +278,7 @@ class FramePoseInWorld(_PoseObjective):
 class TipPoseInWorld(FramePoseInWorld):
     """Pose of a fingertip frame in W (W_fw,i): ``tip`` is a tip frame name or alias."""
 
-    def __init__(self, tip: str, target: np.ndarray, weight: np.ndarray,
+    def __init__(self, tip: str, target: np.ndarray, weight: ArrayLike,
                  point_in_tip: np.ndarray | None = None, name: str | None = None) -> None:
         frame = resolve_tip(tip)
         super().__init__(frame, target, weight, point_in_tip, name or f"tip_in_world[{frame}]")
@@ -286,7 +287,7 @@ class TipPoseInWorld(FramePoseInWorld):
 class HandPoseInWorld(FramePoseInWorld):
     """Pose of the hand frame (``palm_lower``) in W (W_hw)."""
 
-    def __init__(self, target: np.ndarray, weight: np.ndarray, hand: str = HAND_FRAME,
+    def __init__(self, target: np.ndarray, weight: ArrayLike, hand: str = HAND_FRAME,
                  name: str | None = None) -> None:
         super().__init__(hand, target, weight, None, name or "hand_in_world")
 
@@ -299,7 +300,7 @@ class FramePoseInFrame(_PoseObjective):
         frame: str,
         reference: str,
         target: np.ndarray,
-        weight: np.ndarray,
+        weight: ArrayLike,
         point_in_frame: np.ndarray | None = None,
         name: str | None = None,
     ) -> None:
@@ -335,7 +336,7 @@ class FramePoseInFrame(_PoseObjective):
 class TipPoseInHand(FramePoseInFrame):
     """Pose of a fingertip frame in the hand frame H (W_fh,i)."""
 
-    def __init__(self, tip: str, target: np.ndarray, weight: np.ndarray,
+    def __init__(self, tip: str, target: np.ndarray, weight: ArrayLike,
                  point_in_tip: np.ndarray | None = None, hand: str = HAND_FRAME,
                  name: str | None = None) -> None:
         frame = resolve_tip(tip)
@@ -354,7 +355,7 @@ class RelativeTipPositionInHand(Objective):
     def __init__(
         self,
         target: np.ndarray,
-        weight: np.ndarray,
+        weight: ArrayLike,
         tips: tuple[str, str] = (INDEX_TIP_FRAME, THUMB_TIP_FRAME),
         points: tuple[np.ndarray | None, np.ndarray | None] = (None, None),
         hand: str = HAND_FRAME,

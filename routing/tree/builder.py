@@ -4,20 +4,20 @@ composites and decorators, the runtime nodes and the registered skills)."""
 from __future__ import annotations
 
 import json
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import py_trees
 from py_trees.common import OneShotPolicy, ParallelPolicy
 
 from routing.errors import ConfigError
+from routing.tree.criteria import _jsonable
+from routing.tree.nodes import Guard, SimTimeout
 from routing.tree.registry import Skill, get_skill
 
 if TYPE_CHECKING:
     from routing.tree.ir import IRNode
-from routing.tree.criteria import _jsonable
-from routing.tree.nodes import Guard, SimTimeout
 
-_STATUS_DECORATORS = {
+_STATUS_DECORATORS: dict[str, Any] = {
     "inverter": py_trees.decorators.Inverter,
     "success_is_failure": py_trees.decorators.SuccessIsFailure,
     "failure_is_success": py_trees.decorators.FailureIsSuccess,
@@ -35,7 +35,7 @@ def build_nodes(root: IRNode, paths: dict[int, str],
     Iterative (children first), so the depth of the tree is not limited by Python's stack."""
     order = list(root.iterate())  # pre-order
     slot = {id(ir): i for i, ir in enumerate(order)}
-    nodes.extend((ir.path, None) for ir in order)  # type: ignore[misc] - filled below
+    nodes.extend((ir.path, None) for ir in order)  # type: ignore[misc]  # filled below
     built: dict[int, py_trees.behaviour.Behaviour] = {}
     for ir in reversed(order):  # every child comes after its parent in pre-order
         node = _make(ir, [built.pop(id(c)) for c in ir.children])

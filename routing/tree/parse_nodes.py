@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from routing.errors import ConfigError, choices
 from routing.tree.criteria import (
@@ -40,6 +40,19 @@ from routing.tree.yamlsafe import Mark, YMap, YNode, YScalar, YSeq, cut
 
 class NodeParser:
     """Parsing of the nodes of a tree; the state (files, includes, scene) is the parser's."""
+
+    if TYPE_CHECKING:  # the state and the methods of routing.tree.parser.TreeParser
+        n_nodes: int
+        roots: tuple[Path, ...]
+        readers: Any
+        writers: Any
+        chain_of: Any
+        include_ids: Any
+        key_of: Any
+        resolve: Any
+        lookup_ref: Any
+        read: Any
+        load_file: Any
 
     def node(self, node: YNode, ctx: _Ctx, parent_path: str,
              override_name: str | None = None) -> IRNode:

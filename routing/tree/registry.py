@@ -407,8 +407,8 @@ class Skill(PortsMixin, py_trees.behaviour.Behaviour):
     """
 
     SPEC: ClassVar[SkillSpec]
-    INPUT_PORTS: ClassVar[dict[str, PortInformation]] = {}
-    OUTPUT_PORTS: ClassVar[dict[str, PortInformation]] = {}
+    INPUT_PORTS: ClassVar[dict[str, PortInformation]] = {}  # type: ignore[misc]
+    OUTPUT_PORTS: ClassVar[dict[str, PortInformation]] = {}  # type: ignore[misc]
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         spec = cls.__dict__.get("SPEC")

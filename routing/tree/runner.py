@@ -244,7 +244,7 @@ def run_tree(tree_file: TreeFile, cfg: RunConfig) -> dict[str, Any]:
             if cfg.sample_rate_hz and cfg.sample_rate_hz > 0:
                 samples_fh = open(out_dir / "samples.jsonl", "w", encoding="utf-8")  # noqa: SIM115
                 files.append(samples_fh)
-        if first is not None:
+        if first is not None and cfg.video is not None:
             video = VideoWriter(cfg.video, cfg.video_fps)
             if video.codec != "h264":
                 note("warning: imageio-ffmpeg is not installed, so the video is OpenCV's mp4v, "
@@ -449,7 +449,7 @@ class _Episode:
                                "t_s": round(sim_time, 6)})
         self.policy = policy = "hold" if self.status == "SUCCESS" else self.tf.run.safe_policy
         try:
-            backend.make_safe(policy)
+            backend.make_safe(policy)  # type: ignore[arg-type]  # validated: run.safe_policy
         except Exception as exc:  # noqa: BLE001
             self.safe_error = f"{type(exc).__name__}: {exc}"
             print(f"routing run: make_safe({policy!r}) failed: {self.safe_error}", file=log)
@@ -462,7 +462,7 @@ class _Episode:
             self.sampler.write(sim_time, rec.n_ticks, "-", final=True)
         except Exception as exc:  # noqa: BLE001
             print(f"routing run: the last sample failed: {type(exc).__name__}: {exc}", file=log)
-        if self.live:
+        if self.live and self.stream is not None:
             self.stream.write("\r\033[K")
             self.stream.flush()
 
@@ -579,7 +579,9 @@ def _say(stream: TextIO | None, line: str) -> None:
             stream.flush()
 
 
-def _print_status(stream: TextIO, line: str) -> None:
+def _print_status(stream: TextIO | None, line: str) -> None:
+    if stream is None:
+        return
     width = shutil.get_terminal_size((120, 20)).columns - 1
     stream.write("\r\033[K" + (line if len(line) <= width else line[:max(width - 1, 10)] + "~"))
     stream.flush()

@@ -17,8 +17,8 @@ class VideoWriter:
     def __init__(self, path: Path, fps: float):
         self.path = path
         self.fps = fps
-        self._imageio = None
-        self._cv = None
+        self._imageio: Any = None
+        self._cv: Any = None
         path.parent.mkdir(parents=True, exist_ok=True)
         errors = []
         try:
@@ -44,8 +44,8 @@ class VideoWriter:
                 import cv2
 
                 h, w = frame.shape[:2]
-                self._cv = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*"mp4v"),
-                                           self.fps, (w, h))
+                fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]
+                self._cv = cv2.VideoWriter(str(self.path), fourcc, self.fps, (w, h))
                 if not self._cv.isOpened():
                     raise BackendError(
                         f"cannot write video {self.path}: neither imageio[ffmpeg] ("
