@@ -17,7 +17,10 @@ sys.path[:0] = [str(Path(__file__).resolve().parents[1]),
                 str(Path(__file__).resolve().parents[1] / "tests")]
 import test_fanuc_stream_motion as T  # noqa: E402 - the emulator lives in the tests
 
+from routing.app import compose  # noqa: E402
 from routing.hardware.fanuc_stream_motion import FanucStreamMotionArm  # noqa: E402
+
+compose()  # the skills and the project's robot model, as the CLI has them
 
 
 def arm_for(emu: T.FakeJ519, **options) -> FanucStreamMotionArm:

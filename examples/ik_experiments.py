@@ -23,6 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from routing.app import compose  # noqa: E402
 from routing.backend import HAND_FRAME, INDEX_TIP_FRAME  # noqa: E402
 from routing.errors import RoutingError  # noqa: E402
 from routing.ik import RobotKinematics  # noqa: E402
@@ -48,6 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="out/ik_experiments", help="output folder")
     parser.add_argument("--model", default=None, help="robot MJCF or URDF (default: project)")
     args = parser.parse_args(argv)
+    compose()  # the project's robot model is the default
     try:
         kin = RobotKinematics(args.model)
     except RoutingError as exc:

@@ -9,8 +9,11 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
+from routing.app import compose
 from routing.backend import create_backend
 from routing.tree.loader import load_tree
+
+compose()  # the "sim" backend and the skills, also for the examples that use this module
 
 TREES = Path(__file__).resolve().parents[2] / "trees"
 
