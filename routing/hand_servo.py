@@ -1,5 +1,5 @@
 """The LEAP Hand's position servos: the register values the hardware driver writes and the
-joint-space servo they make (one source for ``routing.leap_hand``, ``routing.backend`` and
+joint-space servo they make (one source for ``routing.hardware.leap_hand``, ``routing.backend`` and
 the simulation's actuators, ``sim.robot`` / the MJCF).
 
 The hand's Dynamixel XC330-M288-T run in current-based position mode (5) with zero

@@ -289,7 +289,7 @@ def test_hand_gains_in_the_mjcf_are_the_exported_constants(mj_model):
 
 def test_hand_servo_is_the_hardware_drivers():
     """One source: the sim's kp and torque cap are what the LEAP driver's registers make."""
-    from routing.leap_hand import LeapHandSettings
+    from routing.hardware.leap_hand import LeapHandSettings
 
     s = LeapHandSettings()
     assert HAND_KP_NM_PER_RAD == pytest.approx(s.kp_nm_per_rad()) == pytest.approx(1.589, abs=1e-3)
