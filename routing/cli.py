@@ -36,6 +36,8 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("bench", "tactile-sim"): ("sim.commands", "bench_tactile", "time the GelSight simulation"),
     ("bench", "sim"): ("sim.commands", "bench_sim", "time the simulation's real-time factor"),
     ("bench", "tree"): ("routing.tree.commands", "bench_tree", "time the validation of a large tree"),
+    ("bench", "episode"): ("sim.episode_bench", "bench_episode",
+                           "split one episode's wall time (physics, sensors, IK, tree, logs)"),
     # sweeps and the paper's experiments (routing/sweep.py, sim/experiments/)
     ("sweep",): ("routing.sweep", "sweep", "run many randomized episodes of a tree (resumable)"),
     ("experiment",): ("sim.experiments.commands", "experiment",

@@ -26,6 +26,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from routing import profiling
 from routing.backend import (
     ARM_JOINT_NAMES,
     HAND_COMMAND_RATE_HZ,
@@ -138,16 +139,20 @@ class SimBackend(Backend):
         if q_due is not None:
             self._apply_hand(q_due)
         self._good_state = self._snapshot()
+        prof = profiling.active()
         for _ in range(self.n_substeps):
             t_before = float(self.data.time)
-            mujoco.mj_step(self.model, self.data)
+            with prof.section("physics"):
+                mujoco.mj_step(self.model, self.data)
             self._check_diverged(f"control cycle {self.stats['steps'] + 1}", t_before)
         self.stats["steps"] += 1
         self._check_finite("step")
         t = float(self.data.time)
-        self._tactile.update(self.model, self.data, t)
-        for obs in self._observers:
-            obs(t)
+        with prof.section("gelsight"):
+            self._tactile.update(self.model, self.data, t)
+        with prof.section("truth"):
+            for obs in self._observers:
+                obs(t)
         if self._viewer is not None:
             if self._viewer.is_running():
                 self._viewer.sync()

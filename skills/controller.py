@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from routing import profiling
 from routing.backend import (
     HAND_FRAME,
     INDEX_TIP_FRAME,
@@ -275,8 +276,9 @@ class ArmHandController:
               max_iter: int | None = None) -> np.ndarray:
         """One IK solve warm-started from ``q0`` (default: the last target); returns q (14,)."""
         q0 = self.q_target_rad if q0 is None else q0
-        res = solve(self.kin, q0, objectives, method=self.method, bounds=self.bounds,
-                    max_iter=max_iter)
+        with profiling.section("ik"):
+            res = solve(self.kin, q0, objectives, method=self.method, bounds=self.bounds,
+                        max_iter=max_iter)
         return res.q_rad
 
     # ------------------------------------------------------------------ commands
@@ -295,7 +297,8 @@ class ArmHandController:
                 raise ConfigError(f"controller: unknown grip mode {mode!r}; valid: parallel, v")
             self.mode = mode
         self.q_target_rad = q_t
-        q_hand = self.grip_targets(q_t)
+        with profiling.section("force"):
+            q_hand = self.grip_targets(q_t)
         self.q_command_rad = np.concatenate([q_t[:6], q_hand])
         self.q_hand_cmd_rad = q_hand
         self.backend.command_arm(q_t[:6])
@@ -372,13 +375,14 @@ class ArmHandController:
         q_cmd = getattr(self, "q_hand_cmd_rad", None)
         if q_cmd is None:
             return np.zeros(3)
-        q = self.backend.robot_q()
-        state = self.kin.state(self.kin.to_model_q(q), jacobians=True)
-        tau = self.kp * (np.asarray(q_cmd, dtype=float) - q[6:])
-        total = np.zeros(3)
-        for jac, tau_f in zip(self.finger_jacobians(state, CENTRE_IN_TIP), (tau[:4], tau[4:]),
-                              strict=True):
-            total += np.linalg.lstsq(jac.T, -tau_f, rcond=None)[0]
+        with profiling.section("force"):
+            q = self.backend.robot_q()
+            state = self.kin.state(self.kin.to_model_q(q), jacobians=True)
+            tau = self.kp * (np.asarray(q_cmd, dtype=float) - q[6:])
+            total = np.zeros(3)
+            for jac, tau_f in zip(self.finger_jacobians(state, CENTRE_IN_TIP),
+                                  (tau[:4], tau[4:]), strict=True):
+                total += np.linalg.lstsq(jac.T, -tau_f, rcond=None)[0]
         return total
 
     def finger_jacobians(self, state: Any, point_in_tip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -413,7 +417,9 @@ class ArmHandController:
                 f0.marker_px, f0.marker_init_px)
             m1 = None if f1.marker_px is None or f1.marker_init_px is None else (
                 f1.marker_px, f1.marker_init_px)
-            self._last_estimate = self.estimator.estimate(f0.depth, f1.depth, pose_1_in_0, m0, m1)
+            with profiling.section("tactile"):
+                self._last_estimate = self.estimator.estimate(f0.depth, f1.depth, pose_1_in_0,
+                                                              m0, m1)
             self._last_estimate_stamp = stamp
             if self._last_estimate.good_contact:
                 self.tactile_seen_contact = True

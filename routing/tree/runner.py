@@ -37,6 +37,7 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
+from routing import profiling
 from routing.backend import BackendBundle, create_backend
 from routing.errors import BackendError, RoutingError
 from routing.telemetry import telemetry_for
@@ -500,13 +501,16 @@ def _loop(tf: TreeFile, cfg: RunConfig, bundle: BackendBundle, ticks_fh: Any,
                 break
         setup_wall_s = time.perf_counter() - wall_start
         wall_start = time.perf_counter()  # the real-time factor counts the ticking only
+        prof = profiling.active()  # routing bench episode's split (a no-op otherwise)
+        prof.start()
         if status == "RUNNING":
             sampler.write(0.0, 0, "-")
         # ---- ticks
         while status == "RUNNING":
             t_now = backend.time_s()
             try:
-                tree.tick()
+                with prof.section("tree"):
+                    tree.tick()
             except Exception as exc:  # noqa: BLE001 - not inside a skill (guard, composite)
                 status = "ERROR"
                 reason = f"exception while ticking: {type(exc).__name__}: {exc}"
@@ -520,12 +524,14 @@ def _loop(tf: TreeFile, cfg: RunConfig, bundle: BackendBundle, ticks_fh: Any,
                 if key in durations:
                     durations[key] += period
                     tick_counts[key] += 1
-            err = scan(t_now - t_start)
+            with prof.section("logging"):
+                err = scan(t_now - t_start)
             if err is not None and tf.run.on_exception == "stop":
                 status = "ERROR"
                 reason = f"exception in {err['path']}: {err['error']}"
             try:
-                backend.step()
+                with prof.section("backend"):
+                    backend.step()
             except Exception as exc:  # noqa: BLE001
                 status = "ERROR"
                 reason = f"backend step failed: {type(exc).__name__}: {exc}"
@@ -538,7 +544,8 @@ def _loop(tf: TreeFile, cfg: RunConfig, bundle: BackendBundle, ticks_fh: Any,
                     note(f"video stopped: {exc}")
                     video = None
             if sampler.due(n_ticks):
-                sampler.write(backend.time_s() - t_start, n_ticks, _running_leaf(nodes))
+                with prof.section("logging"):
+                    sampler.write(backend.time_s() - t_start, n_ticks, _running_leaf(nodes))
             if status != "RUNNING":
                 break
             if root.status is Status.SUCCESS:
@@ -562,6 +569,7 @@ def _loop(tf: TreeFile, cfg: RunConfig, bundle: BackendBundle, ticks_fh: Any,
     finally:
         sim_time = backend.time_s() - t_start
         wall_time = time.perf_counter() - wall_start
+        profiling.active().stop()
         final_status = {id(n): _status_name(n.status) for _, n in nodes}
         # stop what is still running (terminate() hooks), then leave the robot safe
         try:
