@@ -100,7 +100,10 @@ class Profiler:
         self.calls: dict[str, int] = {}
         self.recording = False
         self.window_s = 0.0
+        #: CPU time (s) of the process in the window (less sensitive to other processes)
+        self.window_cpu_s = 0.0
         self._t_start: float | None = None
+        self._cpu_start = 0.0
         self._stack: list[_Section] = []
 
     def section(self, name: str) -> _Section:
@@ -112,12 +115,15 @@ class Profiler:
         self.exclusive_s.clear()
         self.calls.clear()
         self.recording = True
+        self._cpu_start = time.process_time()
         self._t_start = time.perf_counter()
 
     def stop(self) -> None:
-        """Stop recording; ``window_s`` is the wall time (s) since :meth:`start`."""
+        """Stop recording; ``window_s`` (``window_cpu_s``) is the wall (CPU) time (s) since
+        :meth:`start`."""
         if self.recording and self._t_start is not None:
             self.window_s = time.perf_counter() - self._t_start
+            self.window_cpu_s = time.process_time() - self._cpu_start
         self.recording = False
 
     def split_s(self) -> dict[str, float]:

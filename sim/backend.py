@@ -106,6 +106,9 @@ class SimBackend(Backend):
         self._tactile = tactile if tactile is not None else PlaceholderTactile()
         self._hand_limiter = HandRateLimiter(HAND_COMMAND_RATE_HZ)
         self._warned: set[str] = set()
+        #: MuJoCo's warning counters (a live view) and the divergence warnings' indices
+        self._warn_number = self.data.warning.number
+        self._warn_idx = [int(w) for w in DIVERGENCE_WARNINGS.values()]
         self._observers: list = []
         self._renderer: mujoco.Renderer | None = None
         self._viewer: Any = None
@@ -290,12 +293,16 @@ class SimBackend(Backend):
         self.data.ctrl[self._idx.actuator_id[6:]] = q
 
     def _check_finite(self, where: str) -> None:
+        # a finite sum means every entry is finite (an inf or NaN makes the sum inf or NaN;
+        # MuJoCo keeps |values| below 1e10, far from overflowing a sum of a few hundred)
+        if math.isfinite(float(self.data.qpos.sum()) + float(self.data.qvel.sum())):
+            return
         if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
             raise BackendError(f"simulation diverged at t = {self.time_s():.4f} s (NaN/inf "
                                f"state during {where})")
 
     def _divergence_counts(self) -> tuple[int, ...]:
-        return tuple(int(self.data.warning[w].number) for w in DIVERGENCE_WARNINGS.values())
+        return tuple(self._warn_number[self._warn_idx].tolist())
 
     def _snapshot(self) -> dict[str, Any]:
         d = self.data
@@ -460,15 +467,30 @@ class SimGroundTruth:
                 "table": {"center_m": list(scene.table.center_m),
                           "size_m": list(scene.table.size_m)}}
 
+    def _near_clip(self, geom: Any, cable_w: np.ndarray) -> bool:
+        """False only when no point of the cable polyline can be in the clip's slot: every
+        vertex is farther from the clip frame's origin than the slot region's bounding radius
+        plus the longest segment (a point on a segment is within one segment length of its
+        first vertex) plus a 5 mm margin. Saves :func:`sim.fixtures.seated` (which samples
+        the polyline at 1 mm) on the cycles when the cable is nowhere near the clip."""
+        seg2 = np.einsum("ij,ij->i", *(np.diff(cable_w, axis=0),) * 2)
+        z_reach = max(abs(geom.lip_bottom_m), abs(geom.wall_top_m), self._radius) + self._radius
+        reach = (math.hypot(0.5 * geom.length_m, 0.5 * geom.slot_width_m, z_reach)
+                 + math.sqrt(float(seg2.max())) + 0.005)
+        f = geom.to_frame(cable_w)
+        return bool((np.einsum("ij,ij->i", f, f) <= reach * reach).any())
+
     def _observe(self, t_s: float) -> None:
         self._steps += 1
-        ok, s = self._between()
+        cable = self.cable_vertices_w()  # once per cycle for every test below
+        ok, _, s = between_pads(cable, sensor_poses_w(self._model, self._data), self._radius)
         if ok:
             self._t_between += self._period
             self._s_min = min(self._s_min, s)
             self._s_max = max(self._s_max, s)
-        for f in self._world.clips:
-            if f not in self._ever_seated and self.seated_in_fixture(f):
+        for f, geom in self._world.clips.items():
+            if (f not in self._ever_seated and self._near_clip(geom, cable)
+                    and seated(geom, cable, self._radius)):
                 self._ever_seated.add(f)
         if self._ever_seated and ok:
             if self._s_at_seat is None:

@@ -41,8 +41,8 @@ def bench_episode_configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def physics_only_wall_s(tree_file: Any, seed: int, n_steps: int) -> tuple[float, float]:
-    """(wall s, sim s) of ``n_steps`` bare ``mj_step`` calls on a freshly built copy of the
+def physics_only_wall_s(tree_file: Any, seed: int, n_steps: int) -> tuple[float, float, float]:
+    """(wall s, CPU s, sim s) of ``n_steps`` bare ``mj_step`` calls on a freshly built copy of the
     tree's scene (same seed and backend options, flat tactile source, robot controls held
     at the settled home posture)."""
     import mujoco
@@ -58,11 +58,13 @@ def physics_only_wall_s(tree_file: Any, seed: int, n_steps: int) -> tuple[float,
         model, data = be.model, be.data
         t0_sim = float(data.time)
         step = mujoco.mj_step
+        c0 = time.process_time()
         t0 = time.perf_counter()
         for _ in range(n_steps):
             step(model, data)
         wall = time.perf_counter() - t0
-        return wall, float(data.time) - t0_sim
+        cpu = time.process_time() - c0
+        return wall, cpu, float(data.time) - t0_sim
     finally:
         be.close()
 
@@ -100,7 +102,7 @@ def bench_episode(tree_path: str | Path, seed: int = 0, nominal: bool = False,
     split = prof.split_s()
     split["runner"] = max(0.0, wall - sum(v for k, v in split.items() if k != "runner"))
     n_steps = int(result["ticks"]) * int(result["backend_info"].get("n_substeps", 1))
-    phys_wall, phys_sim = physics_only_wall_s(tf, seed, n_steps)
+    phys_wall, phys_cpu, phys_sim = physics_only_wall_s(tf, seed, n_steps)
     sim_s = float(result["sim_time_s"])
     try:
         load = [round(v, 2) for v in os.getloadavg()]
@@ -112,6 +114,13 @@ def bench_episode(tree_path: str | Path, seed: int = 0, nominal: bool = False,
         "sim_s": sim_s, "wall_s": wall,
         "physics_only_wall_s": phys_wall, "physics_only_sim_s": phys_sim,
         "overhead_ratio": wall / phys_wall if phys_wall > 0 else None,
+        # the same ratio in CPU time of this process (less sensitive to a loaded machine),
+        # and against the episode's own mj_step time (contacts and motion make those steps
+        # dearer than the bare scene's)
+        "cpu_s": prof.window_cpu_s, "physics_only_cpu_s": phys_cpu,
+        "overhead_ratio_cpu": prof.window_cpu_s / phys_cpu if phys_cpu > 0 else None,
+        "overhead_ratio_vs_episode_physics": (wall / split["physics"] if split["physics"] > 0
+                                              else None),
         "realtime_factor": sim_s / wall if wall > 0 else None,
         "physics_only_realtime_factor": phys_sim / phys_wall if phys_wall > 0 else None,
         "split_s": split, "calls": dict(prof.calls),
@@ -133,7 +142,8 @@ def bench_episode_main(args: argparse.Namespace) -> int:
     print(f"{res['tree']} seed {res['seed']}: {res['status']}, sim {res['sim_s']:.2f} s in "
           f"{res['wall_s']:.2f} s wall ({res['realtime_factor']:.2f}x real time); bare physics "
           f"{res['physics_only_wall_s']:.2f} s ({res['physics_only_realtime_factor']:.2f}x); "
-          f"overhead ratio {res['overhead_ratio']:.2f}")
+          f"overhead ratio {res['overhead_ratio']:.2f} (CPU time {res['overhead_ratio_cpu']:.2f}; "
+          f"vs the episode's own mj_step time {res['overhead_ratio_vs_episode_physics']:.2f})")
     for name, sec in res["split_s"].items():
         share = 100.0 * sec / res["wall_s"] if res["wall_s"] > 0 else 0.0
         print(f"  {name:9s} {sec:7.3f} s  {share:5.1f} %  ({res['calls'].get(name, '-')} calls)")
