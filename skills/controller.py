@@ -148,7 +148,29 @@ class ArmHandController:
         self.grip_axis_in_hand = pi[:3, 2] / np.linalg.norm(pi[:3, 2])
         #: the 14 joint targets last sent (arm; fingers with the eq. (2) offsets), rad
         self.q_command_rad = self.q_target_rad.copy()
+        #: objectives already built, by class and arguments (see :meth:`_objective`)
+        self._objectives: dict[tuple, Objective] = {}
         self._offer_telemetry()
+
+    def _objective(self, cls: type, *args: Any, **kw: Any) -> Objective:
+        """``cls(*args, **kw)``, or the equal objective built before from the same
+        arguments (compared by value, arrays by dtype, shape and bytes). A held grasp
+        rebuilds the same targets every cycle; reusing the objective skips its validation
+        and lets the solver reuse what it derived from it (objectives are not changed after
+        construction). At most 256 are kept."""
+        def k(v: Any) -> Any:
+            if isinstance(v, np.ndarray):
+                return ("a", v.dtype.str, v.shape, v.tobytes())
+            if isinstance(v, (tuple, list)):
+                return tuple(k(x) for x in v)
+            return v
+        key = (cls, tuple(k(a) for a in args), tuple((n, k(v)) for n, v in sorted(kw.items())))
+        obj = self._objectives.get(key)
+        if obj is None:
+            if len(self._objectives) >= 256:
+                self._objectives.clear()
+            obj = self._objectives[key] = cls(*args, **kw)
+        return obj
 
     def _offer_telemetry(self) -> None:
         """Read-outs for the runner's per-tick log (routing.telemetry); read only when sampled."""
@@ -240,16 +262,18 @@ class ArmHandController:
         u_w = np.asarray(hand_rot_w) @ self.grip_axis_in_hand
         u_h = self.grip_axis_in_hand
         T_b = pose_from(np.eye(3), np.asarray(bottom_w, dtype=float) - 0.5 * g * u_w)
+        mk = self._objective
         objs: list[Objective] = [
-            HandPoseInWorld(pose_from(hand_rot_w, np.zeros(3)), W_HAND_ROT),
-            TipPoseInWorld(INDEX_TIP_FRAME, T_b, W_BOTTOM_W, point_in_tip=V_POINT_IN_TIP),
+            mk(HandPoseInWorld, pose_from(hand_rot_w, np.zeros(3)), W_HAND_ROT),
+            mk(TipPoseInWorld, INDEX_TIP_FRAME, T_b, W_BOTTOM_W, point_in_tip=V_POINT_IN_TIP),
         ]
         for tip, sign in ((INDEX_TIP_FRAME, -1.0), (THUMB_TIP_FRAME, 1.0)):
             R = self.tip_rotation_in_hand(tip, theta_rad, Ra)
-            objs.append(TipPoseInHand(tip, pose_from(R, self.ref_bottom_in_hand + sign * 0.5 * g * u_h),
-                                      W_TIP_V, point_in_tip=V_POINT_IN_TIP))
-        objs.append(RelativeTipPositionInHand(-g * u_h, W_REL,
-                                              points=(V_POINT_IN_TIP, V_POINT_IN_TIP)))
+            objs.append(mk(TipPoseInHand, tip,
+                           pose_from(R, self.ref_bottom_in_hand + sign * 0.5 * g * u_h),
+                           W_TIP_V, point_in_tip=V_POINT_IN_TIP))
+        objs.append(mk(RelativeTipPositionInHand, -g * u_h, W_REL,
+                       points=(V_POINT_IN_TIP, V_POINT_IN_TIP)))
         return objs
 
     def parallel_objectives(self, centre_w: np.ndarray, hand_rot_w: np.ndarray, gap_m: float,
@@ -261,15 +285,16 @@ class ArmHandController:
         u_h = self.grip_axis_in_hand
         Ra = self.adjust_rotation(rx_rad, rz_rad)
         T_i = pose_from(np.eye(3), np.asarray(centre_w, dtype=float) - 0.5 * gap_m * u_w)
+        mk = self._objective
         objs: list[Objective] = [
-            HandPoseInWorld(pose_from(hand_rot_w, np.zeros(3)), W_HAND_ROT),
-            TipPoseInWorld(INDEX_TIP_FRAME, T_i, W_BOTTOM_W),
+            mk(HandPoseInWorld, pose_from(hand_rot_w, np.zeros(3)), W_HAND_ROT),
+            mk(TipPoseInWorld, INDEX_TIP_FRAME, T_i, W_BOTTOM_W),
         ]
         for tip, sign in ((INDEX_TIP_FRAME, -1.0), (THUMB_TIP_FRAME, 1.0)):
             R = Ra @ self.ref_tip_in_hand[tip][:3, :3]
-            objs.append(TipPoseInHand(tip, pose_from(R, self.ref_centre_in_hand
-                                                     + sign * 0.5 * gap_m * u_h), W_TIP_V))
-        objs.append(RelativeTipPositionInHand(-gap_m * u_h, W_REL))
+            objs.append(mk(TipPoseInHand, tip, pose_from(R, self.ref_centre_in_hand
+                                                         + sign * 0.5 * gap_m * u_h), W_TIP_V))
+        objs.append(mk(RelativeTipPositionInHand, -gap_m * u_h, W_REL))
         return objs
 
     def solve(self, objectives: list[Objective], q0: np.ndarray | None = None,
