@@ -473,12 +473,14 @@ class SimGroundTruth:
         plus the longest segment (a point on a segment is within one segment length of its
         first vertex) plus a 5 mm margin. Saves :func:`sim.fixtures.seated` (which samples
         the polyline at 1 mm) on the cycles when the cable is nowhere near the clip."""
-        seg2 = np.einsum("ij,ij->i", *(np.diff(cable_w, axis=0),) * 2)
+        seg = np.diff(cable_w, axis=0)
+        seg_max_m = math.sqrt(float(np.einsum("ij,ij->i", seg, seg).max()))
         z_reach = max(abs(geom.lip_bottom_m), abs(geom.wall_top_m), self._radius) + self._radius
         reach = (math.hypot(0.5 * geom.length_m, 0.5 * geom.slot_width_m, z_reach)
-                 + math.sqrt(float(seg2.max())) + 0.005)
-        f = geom.to_frame(cable_w)
-        return bool((np.einsum("ij,ij->i", f, f) <= reach * reach).any())
+                 + seg_max_m + 0.005)
+        # the distance to the clip frame's origin does not depend on the frame's yaw
+        d = cable_w - (geom.position_m[0], geom.position_m[1], geom.top_z_m)
+        return bool((np.einsum("ij,ij->i", d, d) <= reach * reach).any())
 
     def _observe(self, t_s: float) -> None:
         self._steps += 1

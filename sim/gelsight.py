@@ -1050,13 +1050,11 @@ class MujocoGelSight:
         if data.ncon and self._gel_ids.size:
             geoms = np.asarray(data.contact.geom)[: data.ncon].reshape(-1, 2)
             on_gel = np.isin(geoms, self._gel_ids)
-            others = set()
-            for (g0, g1), (a, b) in zip(geoms, on_gel, strict=True):
-                if a and g1 >= 0 and not b:
-                    others.add(int(g1))
-                elif b and g0 >= 0 and not a:
-                    others.add(int(g0))
-            for gid in sorted(others):
+            a, b = on_gel[:, 0], on_gel[:, 1]
+            g0, g1 = geoms[:, 0], geoms[:, 1]
+            # the non-gel geom of every contact with exactly one gel geom (sorted, distinct)
+            others = np.union1d(g1[a & ~b & (g1 >= 0)], g0[b & ~a & (g0 >= 0)]).tolist()
+            for gid in others:
                 kind = self._types.get(int(model.geom_type[gid]))
                 if kind is None:  # meshes, ellipsoids, height fields: not rendered
                     continue
