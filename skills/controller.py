@@ -150,6 +150,8 @@ class ArmHandController:
         self.q_command_rad = self.q_target_rad.copy()
         #: objectives already built, by class and arguments (see :meth:`_objective`)
         self._objectives: dict[tuple, Objective] = {}
+        #: (objectives, (q0 bytes, max_iter, method), q) of the last IK solve
+        self._last_solve: tuple | None = None
         self._offer_telemetry()
 
     def _objective(self, cls: type, *args: Any, **kw: Any) -> Objective:
@@ -301,9 +303,17 @@ class ArmHandController:
               max_iter: int | None = None) -> np.ndarray:
         """One IK solve warm-started from ``q0`` (default: the last target); returns q (14,)."""
         q0 = self.q_target_rad if q0 is None else q0
+        # a held grasp at its fixed point asks the same question again: the same objective
+        # objects from the same warm start give the same answer (the solver is deterministic)
+        key = (np.asarray(q0, dtype=float).tobytes(), max_iter, self.method)
+        last = self._last_solve
+        if (last is not None and last[1] == key and len(last[0]) == len(objectives)
+                and all(a is b for a, b in zip(last[0], objectives, strict=True))):
+            return last[2].copy()
         with profiling.section("ik"):
             res = solve(self.kin, q0, objectives, method=self.method, bounds=self.bounds,
                         max_iter=max_iter)
+        self._last_solve = (tuple(objectives), key, res.q_rad.copy())
         return res.q_rad
 
     # ------------------------------------------------------------------ commands

@@ -60,7 +60,7 @@ def test_bench_episode_json(capsys):
     # the bare physics covers the same sim time with as many mj_step calls as the episode
     assert res["physics_only_sim_s"] == pytest.approx(res["sim_s"], abs=1e-6)
     assert res["calls"]["physics"] == res["physics_steps"] > 0
-    assert split["physics"] > 0 and split["ik"] > 0 and res["calls"]["ik"] == res["ticks"]
+    assert split["physics"] > 0 and split["ik"] > 0 and 0 < res["calls"]["ik"] <= res["ticks"]
 
 
 def test_bench_episode_behaves_as_routing_run(tmp_path, capsys):
