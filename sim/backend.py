@@ -372,14 +372,21 @@ class SimGroundTruth:
         #: arc length between the pads when a fixture was first seated (m), and the max after
         self._s_at_seat: float | None = None
         self._s_max_after_seat = -math.inf
+        #: the cable vertices of the current cycle while the observer runs (else None)
+        self._cable_in_cycle: np.ndarray | None = None
         backend.add_observer(self._observe)
 
     def cable_vertices_w(self) -> np.ndarray:
         """(N, 3) cable vertex positions in W, m, from the clamped end."""
         return cable_vertices(self._world, self._data)
 
+    def _cable(self) -> np.ndarray:
+        """The cable vertices (W, m): read once per control cycle inside the observer."""
+        c = self._cable_in_cycle
+        return c if c is not None else self.cable_vertices_w()
+
     def _between(self) -> tuple[bool, float]:
-        ok, _, s = between_pads(self.cable_vertices_w(), sensor_poses_w(self._model, self._data),
+        ok, _, s = between_pads(self._cable(), sensor_poses_w(self._model, self._data),
                                 self._radius)
         return ok, s
 
@@ -398,12 +405,13 @@ class SimGroundTruth:
         ("clamp" or the clamp's name) is seated while its pinned end is in place."""
         scene = self._world.scene
         if fixture == scene.clamp.name:
-            p = self.cable_vertices_w()[0]
+            p = self._cable()[0]
             return bool(np.hypot(*(p[:2] - np.asarray(scene.clamp.position_m))) < 1e-3)
         if fixture not in self._world.clips:
             raise ConfigError(f"unknown fixture {fixture!r}; valid: "
                               f"{', '.join(sorted(scene.fixture_names()))}")
-        return seated(self._world.clips[fixture], self.cable_vertices_w(), self._radius)
+        geom, cable = self._world.clips[fixture], self._cable()
+        return self._near_clip(geom, cable) and seated(geom, cable, self._radius)
 
     def metrics(self) -> dict[str, Any]:
         """Episode metrics: arc-length range reached between the pads (m), time between the
@@ -483,16 +491,21 @@ class SimGroundTruth:
         return bool((np.einsum("ij,ij->i", d, d) <= reach * reach).any())
 
     def _observe(self, t_s: float) -> None:
+        self._cable_in_cycle = self.cable_vertices_w()  # read once for every test below
+        try:
+            self._observe_cycle()
+        finally:
+            self._cable_in_cycle = None
+
+    def _observe_cycle(self) -> None:
         self._steps += 1
-        cable = self.cable_vertices_w()  # once per cycle for every test below
-        ok, _, s = between_pads(cable, sensor_poses_w(self._model, self._data), self._radius)
+        ok, s = self._between()
         if ok:
             self._t_between += self._period
             self._s_min = min(self._s_min, s)
             self._s_max = max(self._s_max, s)
-        for f, geom in self._world.clips.items():
-            if (f not in self._ever_seated and self._near_clip(geom, cable)
-                    and seated(geom, cable, self._radius)):
+        for f in self._world.clips:
+            if f not in self._ever_seated and self.seated_in_fixture(f):
                 self._ever_seated.add(f)
         if self._ever_seated and ok:
             if self._s_at_seat is None:
