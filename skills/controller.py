@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from routing import profiling
+import routing.profiling as profiling
 from routing.backend import (
     HAND_FRAME,
     INDEX_TIP_FRAME,

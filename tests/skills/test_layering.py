@@ -7,7 +7,8 @@ from pathlib import Path
 
 SKILLS = Path(__file__).resolve().parents[2] / "skills"
 ALLOWED_PREFIXES = ("routing.backend", "routing.ik", "routing.force", "routing.tactile",
-                    "routing.tree.registry", "routing.errors", "routing.telemetry", "skills",
+                    "routing.tree.registry", "routing.errors", "routing.telemetry",
+                    "routing.profiling", "skills",
                     "numpy", "scipy",
                     "py_trees", "__future__", "dataclasses", "typing", "weakref", "math",
                     "collections")
