@@ -26,6 +26,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from routing import profiling
 from routing.backend import (
     ARM_JOINT_NAMES,
     HAND_COMMAND_RATE_HZ,
@@ -105,6 +106,9 @@ class SimBackend(Backend):
         self._tactile = tactile if tactile is not None else PlaceholderTactile()
         self._hand_limiter = HandRateLimiter(HAND_COMMAND_RATE_HZ)
         self._warned: set[str] = set()
+        #: MuJoCo's warning counters (a live view) and the divergence warnings' indices
+        self._warn_number = self.data.warning.number
+        self._warn_idx = [int(w) for w in DIVERGENCE_WARNINGS.values()]
         self._observers: list = []
         self._renderer: mujoco.Renderer | None = None
         self._viewer: Any = None
@@ -138,16 +142,20 @@ class SimBackend(Backend):
         if q_due is not None:
             self._apply_hand(q_due)
         self._good_state = self._snapshot()
+        prof = profiling.active()
         for _ in range(self.n_substeps):
             t_before = float(self.data.time)
-            mujoco.mj_step(self.model, self.data)
+            with prof.section("physics"):
+                mujoco.mj_step(self.model, self.data)
             self._check_diverged(f"control cycle {self.stats['steps'] + 1}", t_before)
         self.stats["steps"] += 1
         self._check_finite("step")
         t = float(self.data.time)
-        self._tactile.update(self.model, self.data, t)
-        for obs in self._observers:
-            obs(t)
+        with prof.section("gelsight"):
+            self._tactile.update(self.model, self.data, t)
+        with prof.section("truth"):
+            for obs in self._observers:
+                obs(t)
         if self._viewer is not None:
             if self._viewer.is_running():
                 self._viewer.sync()
@@ -285,12 +293,16 @@ class SimBackend(Backend):
         self.data.ctrl[self._idx.actuator_id[6:]] = q
 
     def _check_finite(self, where: str) -> None:
+        # a finite sum means every entry is finite (an inf or NaN makes the sum inf or NaN;
+        # MuJoCo keeps |values| below 1e10, far from overflowing a sum of a few hundred)
+        if math.isfinite(float(self.data.qpos.sum()) + float(self.data.qvel.sum())):
+            return
         if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
             raise BackendError(f"simulation diverged at t = {self.time_s():.4f} s (NaN/inf "
                                f"state during {where})")
 
     def _divergence_counts(self) -> tuple[int, ...]:
-        return tuple(int(self.data.warning[w].number) for w in DIVERGENCE_WARNINGS.values())
+        return tuple(self._warn_number[self._warn_idx].tolist())
 
     def _snapshot(self) -> dict[str, Any]:
         d = self.data
@@ -360,14 +372,21 @@ class SimGroundTruth:
         #: arc length between the pads when a fixture was first seated (m), and the max after
         self._s_at_seat: float | None = None
         self._s_max_after_seat = -math.inf
+        #: the cable vertices of the current cycle while the observer runs (else None)
+        self._cable_in_cycle: np.ndarray | None = None
         backend.add_observer(self._observe)
 
     def cable_vertices_w(self) -> np.ndarray:
         """(N, 3) cable vertex positions in W, m, from the clamped end."""
         return cable_vertices(self._world, self._data)
 
+    def _cable(self) -> np.ndarray:
+        """The cable vertices (W, m): read once per control cycle inside the observer."""
+        c = self._cable_in_cycle
+        return c if c is not None else self.cable_vertices_w()
+
     def _between(self) -> tuple[bool, float]:
-        ok, _, s = between_pads(self.cable_vertices_w(), sensor_poses_w(self._model, self._data),
+        ok, _, s = between_pads(self._cable(), sensor_poses_w(self._model, self._data),
                                 self._radius)
         return ok, s
 
@@ -386,12 +405,13 @@ class SimGroundTruth:
         ("clamp" or the clamp's name) is seated while its pinned end is in place."""
         scene = self._world.scene
         if fixture == scene.clamp.name:
-            p = self.cable_vertices_w()[0]
+            p = self._cable()[0]
             return bool(np.hypot(*(p[:2] - np.asarray(scene.clamp.position_m))) < 1e-3)
         if fixture not in self._world.clips:
             raise ConfigError(f"unknown fixture {fixture!r}; valid: "
                               f"{', '.join(sorted(scene.fixture_names()))}")
-        return seated(self._world.clips[fixture], self.cable_vertices_w(), self._radius)
+        geom, cable = self._world.clips[fixture], self._cable()
+        return self._near_clip(geom, cable) and seated(geom, cable, self._radius)
 
     def metrics(self) -> dict[str, Any]:
         """Episode metrics: arc-length range reached between the pads (m), time between the
@@ -455,7 +475,29 @@ class SimGroundTruth:
                 "table": {"center_m": list(scene.table.center_m),
                           "size_m": list(scene.table.size_m)}}
 
+    def _near_clip(self, geom: Any, cable_w: np.ndarray) -> bool:
+        """False only when no point of the cable polyline can be in the clip's slot: every
+        vertex is farther from the clip frame's origin than the slot region's bounding radius
+        plus the longest segment (a point on a segment is within one segment length of its
+        first vertex) plus a 5 mm margin. Saves :func:`sim.fixtures.seated` (which samples
+        the polyline at 1 mm) on the cycles when the cable is nowhere near the clip."""
+        seg = np.diff(cable_w, axis=0)
+        seg_max_m = math.sqrt(float(np.einsum("ij,ij->i", seg, seg).max()))
+        z_reach = max(abs(geom.lip_bottom_m), abs(geom.wall_top_m), self._radius) + self._radius
+        reach = (math.hypot(0.5 * geom.length_m, 0.5 * geom.slot_width_m, z_reach)
+                 + seg_max_m + 0.005)
+        # the distance to the clip frame's origin does not depend on the frame's yaw
+        d = cable_w - (geom.position_m[0], geom.position_m[1], geom.top_z_m)
+        return bool((np.einsum("ij,ij->i", d, d) <= reach * reach).any())
+
     def _observe(self, t_s: float) -> None:
+        self._cable_in_cycle = self.cable_vertices_w()  # read once for every test below
+        try:
+            self._observe_cycle()
+        finally:
+            self._cable_in_cycle = None
+
+    def _observe_cycle(self) -> None:
         self._steps += 1
         ok, s = self._between()
         if ok:

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+import routing.profiling as profiling
 from routing.backend import (
     HAND_FRAME,
     INDEX_TIP_FRAME,
@@ -147,7 +148,31 @@ class ArmHandController:
         self.grip_axis_in_hand = pi[:3, 2] / np.linalg.norm(pi[:3, 2])
         #: the 14 joint targets last sent (arm; fingers with the eq. (2) offsets), rad
         self.q_command_rad = self.q_target_rad.copy()
+        #: objectives already built, by class and arguments (see :meth:`_objective`)
+        self._objectives: dict[tuple, Objective] = {}
+        #: (objectives, (q0 bytes, max_iter, method), q) of the last IK solve
+        self._last_solve: tuple | None = None
         self._offer_telemetry()
+
+    def _objective(self, cls: type, *args: Any, **kw: Any) -> Objective:
+        """``cls(*args, **kw)``, or the equal objective built before from the same
+        arguments (compared by value, arrays by dtype, shape and bytes). A held grasp
+        rebuilds the same targets every cycle; reusing the objective skips its validation
+        and lets the solver reuse what it derived from it (objectives are not changed after
+        construction). At most 256 are kept."""
+        def k(v: Any) -> Any:
+            if isinstance(v, np.ndarray):
+                return ("a", v.dtype.str, v.shape, v.tobytes())
+            if isinstance(v, (tuple, list)):
+                return tuple(k(x) for x in v)
+            return v
+        key = (cls, tuple(k(a) for a in args), tuple((n, k(v)) for n, v in sorted(kw.items())))
+        obj = self._objectives.get(key)
+        if obj is None:
+            if len(self._objectives) >= 256:
+                self._objectives.clear()
+            obj = self._objectives[key] = cls(*args, **kw)
+        return obj
 
     def _offer_telemetry(self) -> None:
         """Read-outs for the runner's per-tick log (routing.telemetry); read only when sampled."""
@@ -239,16 +264,18 @@ class ArmHandController:
         u_w = np.asarray(hand_rot_w) @ self.grip_axis_in_hand
         u_h = self.grip_axis_in_hand
         T_b = pose_from(np.eye(3), np.asarray(bottom_w, dtype=float) - 0.5 * g * u_w)
+        mk = self._objective
         objs: list[Objective] = [
-            HandPoseInWorld(pose_from(hand_rot_w, np.zeros(3)), W_HAND_ROT),
-            TipPoseInWorld(INDEX_TIP_FRAME, T_b, W_BOTTOM_W, point_in_tip=V_POINT_IN_TIP),
+            mk(HandPoseInWorld, pose_from(hand_rot_w, np.zeros(3)), W_HAND_ROT),
+            mk(TipPoseInWorld, INDEX_TIP_FRAME, T_b, W_BOTTOM_W, point_in_tip=V_POINT_IN_TIP),
         ]
         for tip, sign in ((INDEX_TIP_FRAME, -1.0), (THUMB_TIP_FRAME, 1.0)):
             R = self.tip_rotation_in_hand(tip, theta_rad, Ra)
-            objs.append(TipPoseInHand(tip, pose_from(R, self.ref_bottom_in_hand + sign * 0.5 * g * u_h),
-                                      W_TIP_V, point_in_tip=V_POINT_IN_TIP))
-        objs.append(RelativeTipPositionInHand(-g * u_h, W_REL,
-                                              points=(V_POINT_IN_TIP, V_POINT_IN_TIP)))
+            objs.append(mk(TipPoseInHand, tip,
+                           pose_from(R, self.ref_bottom_in_hand + sign * 0.5 * g * u_h),
+                           W_TIP_V, point_in_tip=V_POINT_IN_TIP))
+        objs.append(mk(RelativeTipPositionInHand, -g * u_h, W_REL,
+                       points=(V_POINT_IN_TIP, V_POINT_IN_TIP)))
         return objs
 
     def parallel_objectives(self, centre_w: np.ndarray, hand_rot_w: np.ndarray, gap_m: float,
@@ -260,23 +287,33 @@ class ArmHandController:
         u_h = self.grip_axis_in_hand
         Ra = self.adjust_rotation(rx_rad, rz_rad)
         T_i = pose_from(np.eye(3), np.asarray(centre_w, dtype=float) - 0.5 * gap_m * u_w)
+        mk = self._objective
         objs: list[Objective] = [
-            HandPoseInWorld(pose_from(hand_rot_w, np.zeros(3)), W_HAND_ROT),
-            TipPoseInWorld(INDEX_TIP_FRAME, T_i, W_BOTTOM_W),
+            mk(HandPoseInWorld, pose_from(hand_rot_w, np.zeros(3)), W_HAND_ROT),
+            mk(TipPoseInWorld, INDEX_TIP_FRAME, T_i, W_BOTTOM_W),
         ]
         for tip, sign in ((INDEX_TIP_FRAME, -1.0), (THUMB_TIP_FRAME, 1.0)):
             R = Ra @ self.ref_tip_in_hand[tip][:3, :3]
-            objs.append(TipPoseInHand(tip, pose_from(R, self.ref_centre_in_hand
-                                                     + sign * 0.5 * gap_m * u_h), W_TIP_V))
-        objs.append(RelativeTipPositionInHand(-gap_m * u_h, W_REL))
+            objs.append(mk(TipPoseInHand, tip, pose_from(R, self.ref_centre_in_hand
+                                                         + sign * 0.5 * gap_m * u_h), W_TIP_V))
+        objs.append(mk(RelativeTipPositionInHand, -gap_m * u_h, W_REL))
         return objs
 
     def solve(self, objectives: list[Objective], q0: np.ndarray | None = None,
               max_iter: int | None = None) -> np.ndarray:
         """One IK solve warm-started from ``q0`` (default: the last target); returns q (14,)."""
         q0 = self.q_target_rad if q0 is None else q0
-        res = solve(self.kin, q0, objectives, method=self.method, bounds=self.bounds,
-                    max_iter=max_iter)
+        # a held grasp at its fixed point asks the same question again: the same objective
+        # objects from the same warm start give the same answer (the solver is deterministic)
+        key = (np.asarray(q0, dtype=float).tobytes(), max_iter, self.method)
+        last = self._last_solve
+        if (last is not None and last[1] == key and len(last[0]) == len(objectives)
+                and all(a is b for a, b in zip(last[0], objectives, strict=True))):
+            return last[2].copy()
+        with profiling.section("ik"):
+            res = solve(self.kin, q0, objectives, method=self.method, bounds=self.bounds,
+                        max_iter=max_iter)
+        self._last_solve = (tuple(objectives), key, res.q_rad.copy())
         return res.q_rad
 
     # ------------------------------------------------------------------ commands
@@ -295,7 +332,8 @@ class ArmHandController:
                 raise ConfigError(f"controller: unknown grip mode {mode!r}; valid: parallel, v")
             self.mode = mode
         self.q_target_rad = q_t
-        q_hand = self.grip_targets(q_t)
+        with profiling.section("force"):
+            q_hand = self.grip_targets(q_t)
         self.q_command_rad = np.concatenate([q_t[:6], q_hand])
         self.q_hand_cmd_rad = q_hand
         self.backend.command_arm(q_t[:6])
@@ -372,13 +410,14 @@ class ArmHandController:
         q_cmd = getattr(self, "q_hand_cmd_rad", None)
         if q_cmd is None:
             return np.zeros(3)
-        q = self.backend.robot_q()
-        state = self.kin.state(self.kin.to_model_q(q), jacobians=True)
-        tau = self.kp * (np.asarray(q_cmd, dtype=float) - q[6:])
-        total = np.zeros(3)
-        for jac, tau_f in zip(self.finger_jacobians(state, CENTRE_IN_TIP), (tau[:4], tau[4:]),
-                              strict=True):
-            total += np.linalg.lstsq(jac.T, -tau_f, rcond=None)[0]
+        with profiling.section("force"):
+            q = self.backend.robot_q()
+            state = self.kin.state(self.kin.to_model_q(q), jacobians=True)
+            tau = self.kp * (np.asarray(q_cmd, dtype=float) - q[6:])
+            total = np.zeros(3)
+            for jac, tau_f in zip(self.finger_jacobians(state, CENTRE_IN_TIP),
+                                  (tau[:4], tau[4:]), strict=True):
+                total += np.linalg.lstsq(jac.T, -tau_f, rcond=None)[0]
         return total
 
     def finger_jacobians(self, state: Any, point_in_tip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -413,7 +452,9 @@ class ArmHandController:
                 f0.marker_px, f0.marker_init_px)
             m1 = None if f1.marker_px is None or f1.marker_init_px is None else (
                 f1.marker_px, f1.marker_init_px)
-            self._last_estimate = self.estimator.estimate(f0.depth, f1.depth, pose_1_in_0, m0, m1)
+            with profiling.section("tactile"):
+                self._last_estimate = self.estimator.estimate(f0.depth, f1.depth, pose_1_in_0,
+                                                              m0, m1)
             self._last_estimate_stamp = stamp
             if self._last_estimate.good_contact:
                 self.tactile_seen_contact = True

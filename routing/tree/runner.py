@@ -37,6 +37,7 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
+from routing import profiling
 from routing.backend import BackendBundle, create_backend
 from routing.errors import BackendError, RoutingError
 from routing.telemetry import telemetry_for
@@ -355,6 +356,7 @@ class _Episode:
         self.sim_time = self.wall_time = 0.0
         self.policy = tf.run.safe_policy
         self.safe_error: str | None = None
+        self.prof = profiling.active()
 
     def _fail(self, status: str, reason: str, path: str | None, error: str, t_s: float) -> None:
         self.status, self.reason = status, reason
@@ -374,6 +376,8 @@ class _Episode:
                 break
         self.setup_wall_s = time.perf_counter() - self.wall_start
         self.wall_start = time.perf_counter()  # the real-time factor counts the ticking only
+        self.prof = profiling.active()  # routing bench episode's split (a no-op otherwise)
+        self.prof.start()
         if self.status == "RUNNING":
             self.sampler.write(0.0, 0, "-")
 
@@ -382,20 +386,24 @@ class _Episode:
         then decide whether the run has ended."""
         backend, rec = self.backend, self.rec
         t_now = backend.time_s()
+        prof = self.prof
         try:
-            self.tree.tick()
+            with prof.section("tree"):
+                self.tree.tick()
         except Exception as exc:  # noqa: BLE001 - not inside a skill (guard, composite)
             self._fail("ERROR", f"exception while ticking: {type(exc).__name__}: {exc}", None,
                        f"{type(exc).__name__}: {exc}", round(t_now - self.t_start, 6))
             print(f"routing run: {self.reason}", file=self.log)
             return
         rec.ticked(self.visitor.ticked)
-        err = rec.scan(t_now - self.t_start)
+        with prof.section("logging"):
+            err = rec.scan(t_now - self.t_start)
         if err is not None and self.tf.run.on_exception == "stop":
             self.status = "ERROR"
             self.reason = f"exception in {err['path']}: {err['error']}"
         try:
-            backend.step()
+            with prof.section("backend"):
+                backend.step()
         except Exception as exc:  # noqa: BLE001
             reason = f"backend step failed: {type(exc).__name__}: {exc}"
             self._fail("ERROR", reason, None, reason, round(t_now - self.t_start, 6))
@@ -407,7 +415,9 @@ class _Episode:
                 self.note(f"video stopped: {exc}")
                 self.video = None
         if self.sampler.due(rec.n_ticks):
-            self.sampler.write(backend.time_s() - self.t_start, rec.n_ticks, _running_leaf(self.nodes))
+            with prof.section("logging"):
+                self.sampler.write(backend.time_s() - self.t_start, rec.n_ticks,
+                                   _running_leaf(self.nodes))
         if self.status != "RUNNING":
             return
         self._decide()
@@ -439,6 +449,7 @@ class _Episode:
         backend, rec, log = self.backend, self.rec, self.log
         self.sim_time = sim_time = backend.time_s() - self.t_start
         self.wall_time = time.perf_counter() - self.wall_start
+        profiling.active().stop()
         rec.freeze()
         try:
             if self.root.status is Status.RUNNING:
