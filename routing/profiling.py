@@ -26,7 +26,7 @@ from __future__ import annotations
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, Literal
 
 #: The section names, in report order.
 SECTIONS = ("physics", "gelsight", "tactile", "ik", "force", "truth", "backend", "tree",
@@ -41,7 +41,7 @@ class _NullSection:
     def __enter__(self) -> None:
         return None
 
-    def __exit__(self, *exc: Any) -> bool:
+    def __exit__(self, *exc: Any) -> Literal[False]:
         return False
 
 
@@ -76,7 +76,7 @@ class _Section:
         self.profiler._stack.append(self)
         self.t0 = time.perf_counter()
 
-    def __exit__(self, *exc: Any) -> bool:
+    def __exit__(self, *exc: Any) -> Literal[False]:
         elapsed = time.perf_counter() - self.t0
         p = self.profiler
         stack = p._stack

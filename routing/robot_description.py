@@ -12,14 +12,13 @@ Units: rad, m, N m, Hz. Conventions: docs/architecture.md.
 
 from __future__ import annotations
 
-from routing.hand_servo import LEAP_P_GAIN, kp_nm_per_rad
-
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
 from routing.errors import ModelError
+from routing.hand_servo import LEAP_P_GAIN, kp_nm_per_rad
 
 ARM_JOINT_NAMES: tuple[str, ...] = tuple(f"joint_{i}" for i in range(1, 7))
 INDEX_JOINT_NAMES: tuple[str, ...] = ("1", "0", "2", "3")

@@ -20,6 +20,7 @@ import numpy as np
 
 from routing.backend import JointLimits
 from routing.errors import ModelError, choices
+from routing.hand_servo import gain_scale, torque_limit_nm
 from routing.robot_description import (
     ARM_JOINT_NAMES,
     GEL_SIZE_M,
@@ -37,7 +38,6 @@ from routing.robot_description import (
     THUMB_TIP_FRAME,
     TIP_FRAMES,
 )
-from routing.hand_servo import gain_scale, torque_limit_nm
 
 if TYPE_CHECKING:
     import mujoco
@@ -99,8 +99,8 @@ GEL_CLASS = "gel"
 # GEL_SIZE_M, GEL_THICKNESS_M: routing.robot_description (re-exported here).
 
 # The hand's servos are the hardware driver's (routing.hand_servo: P 600, D 200, x0.75 on the
-# side-to-side joint "0", Goal Current 350 mA). HAND_KP_NM_PER_RAD (
-# routing.robot_description, re-exported here) is the flexion joints' kp; the paper's force control q_d = q + kp^-1 J^T F
+# side-to-side joint "0", Goal Current 350 mA). HAND_KP_NM_PER_RAD (routing.robot_description,
+# re-exported here) is the flexion joints' kp; the paper's force control q_d = q + kp^-1 J^T F
 # uses it (README "Actuation": derivation). The MJCF repeats these numbers (a test checks).
 #: Velocity gain of the hand's flexion servos, N m s/rad.
 HAND_KV_NM_S_PER_RAD = 0.08
