@@ -277,8 +277,10 @@ class VToParallel(ControlledSkill):
         doc="Close the V into a parallel grasp around the cable (gripping angle to 0) and "
             "raise the grip force to f_rigid_n: the cable can no longer slide.",
         params=(
-            Param("f_rigid_n", "float", unit="N", default=2.5, min=0.5, max=3.0,
-                  doc="grip force of the rigid grasp"),
+            Param("f_rigid_n", "float", unit="N", default=1.2, min=0.5, max=3.0,
+                  doc="grip force of the rigid grasp; the LEAP Hand's 350 mA Goal Current "
+                      "(0.182 N m) lets the index give about 1.45 N in this grasp: more "
+                      "saturates it and the cable drifts out of the pads"),
             Param("duration_s", "float", unit="s", default=0.6, min=0.05, max=5.0,
                   doc="time to close"),
             Param("settle_s", "float", unit="s", default=0.3, min=0.0, max=5.0,
