@@ -42,10 +42,13 @@ def _angle_deg(a: np.ndarray, b: np.ndarray, signed_free: bool = True) -> float:
     return math.degrees(math.acos(max(-1.0, min(1.0, c))))
 
 
-def run(seed: int, tactile_on: bool, max_sim_s: float = 45.0, servo: dict | None = None) -> dict:
+def run(seed: int, tactile_on: bool, max_sim_s: float = 45.0, servo: dict | None = None,
+        tree: Path | None = None, node: str = "FollowWhileHolding") -> dict:
     """One trial; ``servo`` (diagnostic what-if) replaces the hand actuators' ``kp`` (N m/rad,
     also the controller's), ``kv`` (N m s/rad), ``tau`` (torque limit, N m) and ``side``
-    (factor on kp and kv of joint "0") in the compiled model."""
+    (factor on kp and kv of joint "0") in the compiled model. ``tree``: another tree file
+    (episode ``seed`` of its ``randomize:``; ``tactile_on`` False = blank frames, as
+    ``routing run --tactile off``), recorded while the leaf named ``node`` runs."""
     import mujoco
     import py_trees
     import yaml
@@ -58,14 +61,18 @@ def run(seed: int, tactile_on: bool, max_sim_s: float = 45.0, servo: dict | None
     from sim.robot import robot_index
     from sim.tactile_placeholder import sensor_poses_w
 
-    exp = paper.EXPERIMENTS["lifted"]
-    cell = exp.cells[0 if tactile_on else 1]
-    doc, info = cell.make(seed)
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "tree.yaml"
-        path.write_text(yaml.safe_dump(doc, sort_keys=False))
-        tf = load_tree(path)
-        bundle = create(scene=tf.scene, seed=seed, tactile="gelsight")
+    if tree is None:
+        exp = paper.EXPERIMENTS["lifted"]
+        cell = exp.cells[0 if tactile_on else 1]
+        doc, info = cell.make(seed)
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "tree.yaml"
+            path.write_text(yaml.safe_dump(doc, sort_keys=False))
+            tf = load_tree(path)
+            bundle = create(scene=tf.scene, seed=seed, tactile="gelsight")
+    else:
+        tf, info = load_tree(tree, seed=seed), {"tree": str(tree)}
+        bundle = create(scene=tf.scene, seed=seed, tactile="gelsight" if tactile_on else "placeholder")
     b, gt = bundle.backend, bundle.ground_truth
     model, data = b.model, b.data
     idx = robot_index(model)
@@ -106,7 +113,7 @@ def run(seed: int, tactile_on: bool, max_sim_s: float = 45.0, servo: dict | None
             break
         tip = root.tip()
         b.step()
-        if tip is None or tip.name != "FollowWhileHolding":
+        if tip is None or tip.name != node:
             continue
         p0, p1 = sensor_poses_w(model, data)
         x0, x1 = p0[:3, 0], p1[:3, 0]
@@ -200,13 +207,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tactile", choices=("on", "off"), default="off")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--tree", type=Path, help="another tree (episode --seed of its randomize:)")
+    ap.add_argument("--node", default="FollowWhileHolding", help="leaf name to record")
     ap.add_argument("--kp", type=float, help="what-if: hand servo kp, N m/rad")
     ap.add_argument("--kv", type=float, help="what-if: hand servo kv, N m s/rad")
     ap.add_argument("--tau", type=float, help="what-if: hand servo torque limit, N m")
     ap.add_argument("--side", type=float, help='what-if: kp, kv factor on joint "0"')
     args = ap.parse_args(argv)
     servo = {k: getattr(args, k) for k in ("kp", "kv", "tau", "side") if getattr(args, k) is not None}
-    out = run(args.seed, args.tactile == "on", servo=servo)
+    out = run(args.seed, args.tactile == "on", servo=servo, tree=args.tree, node=args.node,
+              max_sim_s=45.0 if args.tree is None else 60.0)
     out["servo_whatif"] = servo
     print(summary(out))
     if args.json:
