@@ -72,7 +72,8 @@ def run(seed: int, tactile_on: bool, max_sim_s: float = 45.0, servo: dict | None
             bundle = create(scene=tf.scene, seed=seed, tactile="gelsight")
     else:
         tf, info = load_tree(tree, seed=seed), {"tree": str(tree)}
-        bundle = create(scene=tf.scene, seed=seed, tactile="gelsight" if tactile_on else "placeholder")
+        bundle = create(scene=tf.scene, seed=seed, tactile="gelsight" if tactile_on else "placeholder",
+                        **(tf.backend_options or {}))
     b, gt = bundle.backend, bundle.ground_truth
     model, data = b.model, b.data
     idx = robot_index(model)
@@ -111,9 +112,9 @@ def run(seed: int, tactile_on: bool, max_sim_s: float = 45.0, servo: dict | None
         tree.tick()
         if root.status in (Status.SUCCESS, Status.FAILURE):
             break
-        tip = root.tip()
+        running = any(n.name == node and n.status == Status.RUNNING for n in root.iterate())
         b.step()
-        if tip is None or tip.name != node:
+        if not running:
             continue
         p0, p1 = sensor_poses_w(model, data)
         x0, x1 = p0[:3, 0], p1[:3, 0]
