@@ -103,8 +103,8 @@ def run(seed: int, tactile_on: bool, max_sim_s: float = 45.0, servo: dict | None
     built = tf.build()
     tf.seed_blackboard()
     root = built.root
-    for node in root.iterate():
-        node.setup(backend=b)
+    for n in root.iterate():
+        n.setup(backend=b)
     tree = py_trees.trees.BehaviourTree(root)
     rows: list[dict] = []
     f6 = np.zeros(6)
@@ -112,9 +112,9 @@ def run(seed: int, tactile_on: bool, max_sim_s: float = 45.0, servo: dict | None
         tree.tick()
         if root.status in (Status.SUCCESS, Status.FAILURE):
             break
-        running = any(n.name == node and n.status == Status.RUNNING for n in root.iterate())
+        tip = root.tip()
         b.step()
-        if not running:
+        if tip is None or tip.name != node:
             continue
         p0, p1 = sensor_poses_w(model, data)
         x0, x1 = p0[:3, 0], p1[:3, 0]
@@ -209,7 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tactile", choices=("on", "off"), default="off")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--tree", type=Path, help="another tree (episode --seed of its randomize:)")
-    ap.add_argument("--node", default="FollowWhileHolding", help="leaf name to record")
+    ap.add_argument("--node", default="FollowWhileHolding",
+                    help="name of the leaf to record")
     ap.add_argument("--kp", type=float, help="what-if: hand servo kp, N m/rad")
     ap.add_argument("--kv", type=float, help="what-if: hand servo kv, N m s/rad")
     ap.add_argument("--tau", type=float, help="what-if: hand servo torque limit, N m")
