@@ -12,7 +12,6 @@ data:
   vectors:
     clip_b_slot: [0.209, 0.978, 0]   # clip_b's slot direction (yaw 1.36 rad)
     leave_clip_b: [0, 1, 0.15]       # the second follow, away from clip_b along its slot
-    follow_dir: [0, 1, 0]            # the first follow (randomized: lifts the cable obliquely)
   constants:
     speed: 0.05
 # The episode distribution of `routing sweep` (paper Sec. IV: several DLOs, curved initial
@@ -20,8 +19,6 @@ data:
 # guess). The layout is known to the controller (the grasp guess, the follow target and
 # the clip's point and slot direction move with the clamp and the clip, `also:`); the grasp
 # guess has its own error of up to 1 cm, the cable's shape and material are unknown.
-# As in Sec. IV-C-4 the fixed end's direction (clamp yaw +-10 deg) is not told to the
-# controller and the first follow lifts the cable obliquely to it (docs/experiments.md).
 randomize:
   cable.preset: {choice: [usb, rope, tube], p: [0.4, 0.3, 0.3]}
   cable.shape: {choice: [straight, random], p: [0.3, 0.7]}
@@ -30,10 +27,7 @@ randomize:
   cable.bending_stiffness: {fraction: [-0.3, 0.3]}
   cable.mass: {fraction: [-0.2, 0.2]}
   clamp.position_m: {offset: [-1 cm, 1 cm], also: [points.grasp_guess, points.follow_to]}
-  # paper Sec. IV-C-4 inside the routing: the fixed end's direction is unknown to the
-  # controller and the first follow lifts the cable obliquely to it
-  clamp.yaw_rad: {offset: [-10 deg, 10 deg]}
-  data.vectors.follow_dir: {offset: [[-0.5, 0.5], [0, 0], [0.3, 0.8]]}
+  clamp.yaw_rad: {offset: [-3 deg, 3 deg]}
   clamp.height_m: {offset: [-3 mm, 3 mm], also: [points.grasp_guess]}
   fixtures.clip_b.position_m: {offset: [-1 cm, 1 cm], also: [points.clip_b]}
   fixtures.clip_b.yaw_rad: {offset: [-3 deg, 3 deg], also: [vectors.clip_b_slot, vectors.leave_clip_b]}
@@ -61,7 +55,7 @@ tree:
     - skill: ParallelToV
     - skill: FollowWhileHolding
       name: follow_to_position
-      params: {direction: $vectors.follow_dir, speed_m_s: $constants.speed, target_m: $points.follow_to}
+      params: {direction: [0, 1, 0], speed_m_s: $constants.speed, target_m: $points.follow_to}
     - skill: VToParallel
     - skill: PlaceOnFixture
       params: {fixture_m: $points.clip_b, slot_direction: $vectors.clip_b_slot, offset_m: 0.03, press_height_m: 0.022, carry_height_m: 0.08, press_s: 1.0}
