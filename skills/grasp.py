@@ -1,8 +1,9 @@
 """Grasping skills: RobustGrasp (parallel), ParallelToV (open the V), VToParallel (rigid grasp).
 
-Contact is judged from the tactile estimate when the sensors deliver good contact (then only
-the gap's upper bound ``max_gap_m`` is checked: a soft cable may be squeezed thinner than
-``min_gap_m``); when they never do (e.g. the simulation's placeholder sensors), from
+Contact is judged from the tactile estimate when the sensors deliver good contact (with
+contact on both pads the gap must lie in [``min_gap_tactile_m``, ``max_gap_m``]: a soft
+cable may be squeezed thinner than ``min_gap_m``); when they never do (e.g. the
+simulation's placeholder sensors), from
 proprioception: the measured gap between the gel centres after closing with the grip force
 (FK of the measured finger joints) is between ``min_gap_m`` and ``max_gap_m``, i.e.
 something holds the fingers apart.
@@ -50,6 +51,9 @@ class RobustGrasp(ControlledSkill):
                   doc="grip force while closing and holding"),
             Param("min_gap_m", "float", unit="m", default=0.0015, min=0.0, max=0.03,
                   doc="proprioceptive contact: smallest gap that means a cable is held"),
+            Param("min_gap_tactile_m", "float", unit="m", default=0.0005, min=0.0, max=0.03,
+                  doc="least gel gap when the tactile estimate reports good contact with "
+                      "points on both pads (a squeezed soft cable; the bare gels: 0.8 mm)"),
             Param("max_gap_m", "float", unit="m", default=0.012, min=0.001, max=0.05,
                   doc="proprioceptive contact: largest gap that means the fingers closed on it"),
             Param("settle_s", "float", unit="s", default=0.4, min=0.0, max=5.0,
@@ -104,9 +108,13 @@ class RobustGrasp(ControlledSkill):
         if tactile is False and ctl.tactile_seen_contact:
             self.feedback_message = "tactile: no good contact on both pads after closing"
             return Status.FAILURE
-        # good contact on both pads: the cable is there, however far a soft one is squeezed
-        # (rope, 3 mm: 1.2 mm gap at 1 N); the gap's lower bound is proprioception's test
-        lower = 0.0 if tactile else prm["min_gap_m"]
+        # good contact with points on both pads: a cable is there even when a soft one is
+        # squeezed below min_gap_m (rope, 3 mm: 1.2 mm gap at 1 N). With no cable the bare
+        # gels touch (0.8 mm gap) and the estimate can still say "good" from one pad alone
+        # (0 and 1249 points), so both pads must see contact, and min_gap_tactile_m holds
+        r = ctl.tactile(run_estimator=False)
+        both = bool(tactile) and r is not None and min(r.estimate.n_points) > 0
+        lower = min(prm["min_gap_tactile_m"], prm["min_gap_m"]) if both else prm["min_gap_m"]
         if not (lower <= gap <= prm["max_gap_m"]):
             self.feedback_message = (f"no cable between the fingers: gel gap {gap * 1e3:.1f} mm "
                                      f"outside [{prm['min_gap_m'] * 1e3:.1f}, "
