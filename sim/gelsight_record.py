@@ -37,6 +37,7 @@ import numpy as np
 
 from routing.backend import TactileFrame
 from routing.errors import ConfigError, RoutingError, choices
+from routing.geometry import rot_axis
 from sim.gelsight import GEL_SIZE_M, GelSightParams, GelSightSim
 
 
@@ -87,13 +88,7 @@ def cable_points(radius_m: float) -> int:
 
 
 def _rot(axis: str, deg: float) -> np.ndarray:
-    a = math.radians(deg)
-    c, s = math.cos(a), math.sin(a)
-    if axis == "x":
-        return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-    if axis == "y":
-        return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    return rot_axis(axis, math.radians(deg))
 
 
 def _quat(rot: np.ndarray) -> np.ndarray:

@@ -37,6 +37,7 @@ from routing.backend import (
 )
 from routing.errors import ConfigError
 from routing.force import grip_joint_targets
+from routing.geometry import pose_from, rot_x, rot_z
 from routing.ik import (
     HandPoseInWorld,
     Objective,
@@ -46,7 +47,7 @@ from routing.ik import (
     TipPoseInWorld,
     solve,
 )
-from routing.ik.tasks import INITIAL_Q_RAD, V_SHAPE_POINT_IN_TIP, rot_x, rot_z
+from routing.ik.tasks import INITIAL_Q_RAD, V_SHAPE_POINT_IN_TIP
 from routing.tactile import TactileEstimator
 from routing.telemetry import telemetry_for
 
@@ -65,20 +66,6 @@ W_TIP_V = np.array([1.0, 0.3, 0.3, 0.1, 0.1, 0.02])
 W_REL = np.array([100.0, 100.0, 100.0])
 #: Fingers' joint offsets larger than this (rad) from the IK target are not sent at once.
 MAX_HAND_STEP_RAD = 0.05
-
-
-def _rot(T: np.ndarray, R: np.ndarray) -> np.ndarray:
-    out = np.array(T, dtype=float)
-    out[:3, :3] = R
-    return out
-
-
-def pose_from(R: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """4x4 pose from rotation (3, 3) and position (3,) (m)."""
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = p
-    return T
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ import numpy as np
 from py_trees.common import Status
 
 from routing.backend import INDEX_TIP_FRAME
+from routing.geometry import rot_z
 from routing.tree.registry import Param, Port, SkillSpec, register_skill
 from skills.base import ControlledSkill, unit
 
@@ -229,8 +230,7 @@ class ShapeFollow(ControlledSkill):
         # is along W's y at yaw 0)
         yaw_goal = float(np.arctan2(-axis_w[0], axis_w[1]))
         self.yaw += float(np.clip(yaw_goal - self.yaw, -1, 1)) * prm["kp_yaw_1_s"] * dt
-        c, s_ = np.cos(self.yaw), np.sin(self.yaw)
-        ctl.hand_rot_w = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+        ctl.hand_rot_w = rot_z(self.yaw)
         ctl.command_parallel(self.centre, prm["gap_m"], prm["f_grip_n"])
         self._set_output("followed_m", self.s)
         return Status.RUNNING

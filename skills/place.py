@@ -36,6 +36,7 @@ import numpy as np
 from py_trees.common import Status
 
 from routing.force import force_offset_rad
+from routing.geometry import rot_x, rot_z
 from routing.tree.registry import Param, SkillSpec, register_skill
 from skills.base import ControlledSkill, Line
 from skills.controller import CENTRE_IN_TIP
@@ -44,16 +45,6 @@ from skills.controller import CENTRE_IN_TIP
 CHECK_S = 1.6
 #: Hold (s) after the retreat lift before the slip check reads the shear (a fresh frame).
 SLIP_SETTLE_S = 0.3
-
-
-def _rz(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _rx(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 @register_skill
@@ -222,11 +213,11 @@ class PlaceOnFixture(ControlledSkill):
                 # carry: turn the pads along the slot and bring the tips back to the hand's
                 # reference orientation (R_adjust -> identity: the following's corrections
                 # tilt the fingertips, up to 34 deg, towards the clip they then land on)
-                ctl.hand_rot_w = _rz(u * self.yaw)
+                ctl.hand_rot_w = rot_z(u * self.yaw)
                 ctl.command_parallel(line.at(t), ctl.gap_m, rx_rad=(1.0 - u) * self.rx0,
                                      rz_rad=(1.0 - u) * self.rz0)
             else:
-                ctl.hand_rot_w = _rz(self.yaw) @ _rx(u * np.deg2rad(prm["tilt_deg"]))
+                ctl.hand_rot_w = rot_z(self.yaw) @ rot_x(u * np.deg2rad(prm["tilt_deg"]))
                 self._command(line.at(t), prm["press_force_n"])
             if line.done(t):
                 self.k += 1

@@ -34,7 +34,7 @@ FORBIDDEN: dict[str, tuple[str, ...]] = {
 }
 SKILLS_ALLOWED = ("routing.backend", "routing.robot_description", "routing.ik", "routing.force",
                   "routing.tactile", "routing.tree.registry", "routing.errors", "routing.telemetry",
-                  "routing.profiling",
+                  "routing.profiling", "routing.geometry",
                   "skills", "numpy", "scipy", "py_trees", "__future__", "dataclasses", "typing",
                   "weakref", "math", "collections")
 GROUND_TRUTH = ("GroundTruth", "ground_truth")

@@ -22,6 +22,7 @@ import numpy as np
 
 from routing.backend import HAND_FRAME, INDEX_TIP_FRAME, THUMB_TIP_FRAME
 from routing.errors import IKError, choices
+from routing.geometry import rot_x, rot_z, with_rotation
 from routing.ik.model import RobotKinematics
 from routing.ik.objectives import (
     HandPoseInWorld,
@@ -47,22 +48,6 @@ V_SHAPE_ANGLES_DEG = (10.0, 20.0, 30.0, 40.0, 50.0)
 TASKS: tuple[str, ...] = ("global_rotation", "v_shape_rotation")
 
 
-def rot_x(a_rad: float) -> np.ndarray:
-    c, s = np.cos(a_rad), np.sin(a_rad)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def rot_z(a_rad: float) -> np.ndarray:
-    c, s = np.cos(a_rad), np.sin(a_rad)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _with_rotation(T: np.ndarray, R: np.ndarray) -> np.ndarray:
-    out = T.copy()
-    out[:3, :3] = R
-    return out
-
-
 def global_rotation_steps(kin: RobotKinematics, q0: np.ndarray = INITIAL_Q_RAD
                           ) -> list[list[Objective]]:
     """Objectives of the 5 global-rotation steps (15..75 deg about the tip's z)."""
@@ -79,7 +64,7 @@ def global_rotation_steps(kin: RobotKinematics, q0: np.ndarray = INITIAL_Q_RAD
         R = R @ rot_z(GLOBAL_ROTATION_STEP_RAD)
         steps.append([
             HandPoseInWorld(np.eye(4), [0, 0, 0, 0.05, 0.05, 0]),
-            TipPoseInWorld(INDEX_TIP_FRAME, _with_rotation(T_index, R), [100, 100, 100, 1, 1, 1]),
+            TipPoseInWorld(INDEX_TIP_FRAME, with_rotation(T_index, R), [100, 100, 100, 1, 1, 1]),
             TipPoseInHand(INDEX_TIP_FRAME, T_index_h, [0, 0, 0, 0, 0.1, 0.1]),
             TipPoseInHand(THUMB_TIP_FRAME, T_thumb_h, [0, 0, 0, 0, 0.1, 0.1]),
             RelativeTipPositionInHand(rel0, [10, 10, 10]),
@@ -112,8 +97,8 @@ def v_shape_steps(kin: RobotKinematics, q0: np.ndarray = INITIAL_Q_RAD
     steps = []
     for angle_deg in V_SHAPE_ANGLES_DEG:
         grip = rot_x(-np.deg2rad(angle_deg))
-        tgt_index = _with_rotation(T_index_h, tilt @ T_index_h[:3, :3] @ grip)
-        tgt_thumb = _with_rotation(T_thumb_h, tilt @ T_thumb_h[:3, :3] @ grip)
+        tgt_index = with_rotation(T_index_h, tilt @ T_index_h[:3, :3] @ grip)
+        tgt_thumb = with_rotation(T_thumb_h, tilt @ T_thumb_h[:3, :3] @ grip)
         steps.append([
             HandPoseInWorld(Th, [0, 0, 0, 10, 10, 10]),
             TipPoseInWorld(INDEX_TIP_FRAME, T_index_w, [100, 100, 100, 0, 0, 0], point_in_tip=pt),

@@ -51,6 +51,7 @@ import py_trees
 from py_trees.ports import PortInformation, PortsMixin
 
 from routing.errors import ConfigError, choices
+from routing.geometry import rpy_to_matrix
 from routing.tree.units import compatible_units, known_unit, parse_quantity
 
 #: Parameter/port value kinds.
@@ -75,16 +76,6 @@ _PORT_TYPES: dict[str, Any] = {
     "mapping": dict,
     "any": object,
 }
-
-
-def _rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
 
 
 def _cut(value: Any, limit: int = 80) -> str:
@@ -250,7 +241,7 @@ class Param:
             if "rpy_deg" in value:
                 rpy_rad = np.deg2rad(rpy_rad)
             pose = np.eye(4)
-            pose[:3, :3] = _rpy_to_matrix(rpy_rad)
+            pose[:3, :3] = rpy_to_matrix(rpy_rad)
             pose[:3, 3] = np.asarray(pos, dtype=float)
             return pose
         try:
