@@ -27,11 +27,11 @@ from routing.app import compose  # noqa: E402
 from routing.backend import HAND_FRAME, INDEX_TIP_FRAME  # noqa: E402
 from routing.errors import RoutingError  # noqa: E402
 from routing.ik import RobotKinematics  # noqa: E402
-from routing.ik.tasks import (  # noqa: E402
+from routing.ik.experiments import (  # noqa: E402
     GLOBAL_ROTATION_ANGLES_DEG,
     INITIAL_Q_RAD,
     V_SHAPE_ANGLES_DEG,
-    run_task,
+    run_experiment,
 )
 
 METHODS = {"slsqp": ("SQP (SLSQP, paper)", "C0", "o-"), "fast": ("fast (bounded LM)", "C2", "s--"),
@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    runs = {(t, m): run_task(kin, t, m) for t in ANGLES for m in METHODS}
+    runs = {(t, m): run_experiment(kin, t, m) for t in ANGLES for m in METHODS}
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     for ax, task in zip(axes, ANGLES, strict=True):

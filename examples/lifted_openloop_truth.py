@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-#: The V's bottom point on each tip (tip frame, m; routing.ik.tasks.V_SHAPE_POINT_IN_TIP).
+#: The V's bottom point on each tip (tip frame, m; routing.ik.experiments.V_SHAPE_POINT_IN_TIP).
 V_BOTTOM_IN_TIP_M = np.array([0.0, -0.012, 0.0])
 sys.path.insert(0, str(ROOT))
 

@@ -36,7 +36,7 @@ COMMANDS: dict[tuple[str, ...], tuple[str, str, str]] = {
     ("sim", "snapshot"): ("sim.commands", "snapshot", "render a PNG of a scene or tree file"),
     ("tactile", "replay"): ("routing.tactile.commands", "replay", "estimate DLO poses on a sequence"),
     ("tactile", "record"): ("sim.commands", "record", "record a simulated GelSight sequence"),
-    ("bench", "ik"): ("routing.ik.bench", "bench", "time the IK solvers on the paper's tasks"),
+    ("bench", "ik"): ("routing.ik.bench", "bench", "time the IK solvers on the paper's two IK experiments"),
     ("bench", "tactile"): ("routing.tactile.commands", "bench", "time the tactile estimator"),
     ("bench", "tactile-sim"): ("sim.commands", "bench_tactile", "time the GelSight simulation"),
     ("bench", "sim"): ("sim.commands", "bench_sim", "time the simulation's real-time factor"),

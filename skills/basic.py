@@ -6,7 +6,7 @@ import numpy as np
 from py_trees.common import Status
 
 from routing.errors import ConfigError
-from routing.ik.tasks import INITIAL_Q_RAD
+from routing.ik.experiments import INITIAL_Q_RAD
 from routing.tree.registry import Param, SkillSpec, register_skill
 from skills.base import ControlledSkill, Line
 

@@ -14,7 +14,7 @@ GelSight sensor frames (z = gel normal towards the other tip, y along the finger
 base, x along the cable). The V (paper Sec. III-C): the tips' bottoms, the point
 :data:`V_POINT_IN_TIP` (12 mm below the sensor centre), are pressed together with
 ``F_grip`` while the tips rotate by the gripping angle theta about their own x axes
-(``R_tip_in_H = R_adjust R_ref Rx(-theta)``, routing.ik.tasks).
+(``R_tip_in_H = R_adjust R_ref Rx(-theta)``, routing.ik.experiments).
 
 Only routing.backend / routing.ik / routing.force / routing.tactile are used: no MuJoCo, no
 simulation, no ground truth.
@@ -47,7 +47,7 @@ from routing.ik import (
     TipPoseInWorld,
     solve,
 )
-from routing.ik.tasks import INITIAL_Q_RAD, V_SHAPE_POINT_IN_TIP
+from routing.ik.experiments import INITIAL_Q_RAD, V_SHAPE_POINT_IN_TIP
 from routing.tactile import TactileEstimator
 from routing.telemetry import telemetry_for
 

@@ -247,7 +247,7 @@ def test_default_convention_matches_fanuc_axes_on_the_mjcf_model():
     assert np.linalg.norm(upper) == pytest.approx(0.44) and np.linalg.norm(forearm) == \
         pytest.approx(0.42)  # LR Mate 200iD/7L
     # the paper's home pose is the controller's (0, 0, 0, 0, -90, 0): flange pointing down
-    from routing.ik.tasks import INITIAL_Q_RAD
+    from routing.ik.experiments import INITIAL_Q_RAD
 
     np.testing.assert_allclose(conv.to_controller_deg(np.asarray(INITIAL_Q_RAD[:6])), HOME_DEG,
                                atol=1e-9)

@@ -9,7 +9,7 @@ from routing import backend
 from routing import robot_description as rd
 from routing.app import robot_model_path
 from routing.errors import ModelError
-from routing.ik.tasks import INITIAL_Q_RAD
+from routing.ik.experiments import INITIAL_Q_RAD
 
 
 def test_the_home_pose_is_the_model_keyframe():

@@ -26,15 +26,15 @@ from typing import Any
 import numpy as np
 
 from routing.errors import ConfigError
+from routing.ik.experiments import (
+    EXPERIMENTS,
+    GLOBAL_ROTATION_ANGLES_DEG,
+    V_SHAPE_ANGLES_DEG,
+    ExperimentRun,
+    run_experiment,
+)
 from routing.ik.model import RobotKinematics
 from routing.ik.solvers import METHODS
-from routing.ik.tasks import (
-    GLOBAL_ROTATION_ANGLES_DEG,
-    TASKS,
-    V_SHAPE_ANGLES_DEG,
-    TaskRun,
-    run_task,
-)
 
 ANGLES = {"global_rotation": GLOBAL_ROTATION_ANGLES_DEG, "v_shape_rotation": V_SHAPE_ANGLES_DEG}
 
@@ -52,9 +52,9 @@ def bench_configure(parser: argparse.ArgumentParser) -> None:
                         help="use the model's bound of joint '0' instead of the authors' +-pi/4")
 
 
-def _entry(run: TaskRun) -> dict[str, Any]:
+def _entry(run: ExperimentRun) -> dict[str, Any]:
     out: dict[str, Any] = {
-        "angle_deg": list(ANGLES[run.task]),
+        "angle_deg": list(ANGLES[run.experiment]),
         "ms": [round(t, 4) for t in run.ms],
         "ms_min": [round(t, 4) for t in run.ms_min],
         "cpu_ms": [round(t, 4) for t in run.cpu_ms],
@@ -73,16 +73,16 @@ def run_benchmark(kin: RobotKinematics, repeats: int, method: str = "fast",
     """All methods on both tasks; the JSON-ready result described in the module docstring."""
     result: dict[str, Any] = {"method": method, "model": str(kin.path), "repeats": repeats,
                               "authors_bounds": authors_bounds, "cpu_count": os.cpu_count()}
-    for t in TASKS:  # untimed warm-up pass (caches, CPU clock) before the first timed solve
-        run_task(kin, t, method, authors_bounds=authors_bounds)
+    for t in EXPERIMENTS:  # untimed warm-up pass (caches, CPU clock) before the first timed solve
+        run_experiment(kin, t, method, authors_bounds=authors_bounds)
     from routing.progress import progress
 
     methods = [method, *[x for x in METHODS if x != method]]
-    bar = progress(total=len(methods) * len(TASKS), desc="bench ik", unit="task")
+    bar = progress(total=len(methods) * len(EXPERIMENTS), desc="bench ik", unit="experiment")
     for m in methods:
         block = {}
-        for t in TASKS:
-            block[t] = _entry(run_task(kin, t, m, repeats=repeats, authors_bounds=authors_bounds))
+        for t in EXPERIMENTS:
+            block[t] = _entry(run_experiment(kin, t, m, repeats=repeats, authors_bounds=authors_bounds))
             bar.update(1)
         if m == method:
             result.update(block)
@@ -98,7 +98,7 @@ def format_table(result: dict[str, Any]) -> str:
     methods = [method, *[m for m in METHODS if m != method]]
     lines = [f"IK benchmark on {result['model']} (median of {result['repeats']} solves per step, "
              f"warm start = previous step's solution)"]
-    for task in TASKS:
+    for task in EXPERIMENTS:
         lines.append("")
         lines.append(task)
         head = f"{'angle':>6}" + "".join(f" | {m + ' ms':>10} {'w.err':>10} {'it':>4}" for m in methods)

@@ -8,7 +8,7 @@ import pytest
 from routing.backend import ROBOT_JOINT_NAMES
 from routing.errors import ModelError
 from routing.ik import RobotKinematics, TipPoseInWorld, default_model_path, solve
-from routing.ik.tasks import INITIAL_Q_RAD
+from routing.ik.experiments import INITIAL_Q_RAD
 
 
 def test_default_is_the_project_mjcf(repo_root):
@@ -78,7 +78,7 @@ def test_ik_imports_neither_mujoco_nor_sim():
     import sys
 
     model = default_model_path()  # the project MJCF, given as a path: the IK never looks for it
-    code = ("import sys, routing.ik, routing.ik.bench, routing.ik.tasks; "
+    code = ("import sys, routing.ik, routing.ik.bench, routing.ik.experiments; "
             f"from routing.ik import RobotKinematics; RobotKinematics({str(model)!r}); "
             "bad = [m for m in sys.modules if m == 'mujoco' or m == 'sim' or m.startswith('sim.')]; "
             "print(bad)")

@@ -17,8 +17,8 @@ from routing.ik import (
     TipPoseInWorld,
     solve,
 )
+from routing.ik.experiments import INITIAL_Q_RAD
 from routing.ik.solvers import Problem
-from routing.ik.tasks import INITIAL_Q_RAD
 
 POINT = np.array([0.003, -0.012, 0.002])
 

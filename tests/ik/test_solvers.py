@@ -15,8 +15,8 @@ from routing.ik import (
     TipPoseInWorld,
     solve,
 )
+from routing.ik.experiments import INITIAL_Q_RAD
 from routing.ik.solvers import box_qp
-from routing.ik.tasks import INITIAL_Q_RAD
 from tests.ik.test_objectives import JointPosture
 
 METHODS = ("fast", "slsqp", "dls")

@@ -45,7 +45,7 @@ V_SHAPE_TILT_RAD = np.deg2rad(-20.0)
 GLOBAL_ROTATION_STEP_RAD = np.deg2rad(-15.0)
 GLOBAL_ROTATION_ANGLES_DEG = (15.0, 30.0, 45.0, 60.0, 75.0)
 V_SHAPE_ANGLES_DEG = (10.0, 20.0, 30.0, 40.0, 50.0)
-TASKS: tuple[str, ...] = ("global_rotation", "v_shape_rotation")
+EXPERIMENTS: tuple[str, ...] = ("global_rotation", "v_shape_rotation")
 
 
 def global_rotation_steps(kin: RobotKinematics, q0: np.ndarray = INITIAL_Q_RAD
@@ -130,10 +130,10 @@ STEP_BUILDERS: dict[str, Callable[..., list[list[Objective]]]] = {
 
 
 @dataclass
-class TaskRun:
+class ExperimentRun:
     """Per-step results of one experiment with one method."""
 
-    task: str
+    experiment: str
     method: str
     results: list[IKResult] = field(default_factory=list)
     ms: list[float] = field(default_factory=list)
@@ -151,8 +151,8 @@ class TaskRun:
         return [r.iterations for r in self.results]
 
 
-def run_task(kin: RobotKinematics, task: str, method: str = "fast", repeats: int = 0,
-             authors_bounds: bool = True, q0: np.ndarray = INITIAL_Q_RAD) -> TaskRun:
+def run_experiment(kin: RobotKinematics, experiment: str, method: str = "fast", repeats: int = 0,
+                   authors_bounds: bool = True, q0: np.ndarray = INITIAL_Q_RAD) -> ExperimentRun:
     """Run one experiment: solve every step warm-started from the previous solution.
 
     ``repeats`` > 0 also times each step: median (``ms``) and minimum (``ms_min``) wall
@@ -160,12 +160,12 @@ def run_task(kin: RobotKinematics, task: str, method: str = "fast", repeats: int
     from the same warm start, ms.
     ``authors_bounds`` narrows joint "0" to +-pi/4 as the authors' code does.
     """
-    if task not in STEP_BUILDERS:
-        raise IKError(f"task: unknown IK experiment {task!r}; {choices(TASKS)}")
+    if experiment not in STEP_BUILDERS:
+        raise IKError(f"experiment: unknown IK experiment {experiment!r}; {choices(EXPERIMENTS)}")
     bounds = kin.bounds_with(AUTHORS_BOUND_OVERRIDES) if authors_bounds else None
-    steps = STEP_BUILDERS[task](kin, q0)
-    reference = v_shape_reference(kin, q0) if task == "v_shape_rotation" else None
-    run = TaskRun(task, method)
+    steps = STEP_BUILDERS[experiment](kin, q0)
+    reference = v_shape_reference(kin, q0) if experiment == "v_shape_rotation" else None
+    run = ExperimentRun(experiment, method)
     q = np.array(q0, dtype=float)
     for objectives in steps:
         res = solve(kin, q, objectives, method=method, bounds=bounds)

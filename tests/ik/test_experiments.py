@@ -7,11 +7,11 @@ import pytest
 
 from routing.errors import IKError
 from routing.ik import RobotKinematics
-from routing.ik.tasks import (
+from routing.ik.experiments import (
     AUTHORS_BOUND_OVERRIDES,
     INITIAL_Q_RAD,
     global_rotation_steps,
-    run_task,
+    run_experiment,
     v_shape_steps,
 )
 
@@ -23,7 +23,7 @@ def kin() -> RobotKinematics:
 
 @pytest.fixture(scope="module")
 def runs(kin):
-    return {(t, m): run_task(kin, t, m) for t in ("global_rotation", "v_shape_rotation")
+    return {(t, m): run_experiment(kin, t, m) for t in ("global_rotation", "v_shape_rotation")
             for m in ("fast", "slsqp", "dls")}
 
 
@@ -88,6 +88,6 @@ def test_step_targets(kin):
     np.testing.assert_allclose(R5, R0 @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]), atol=1e-12)
 
 
-def test_unknown_task(kin):
-    with pytest.raises(IKError, match=r"task: unknown IK experiment 'spin'.*global_rotation"):
-        run_task(kin, "spin")
+def test_unknown_experiment(kin):
+    with pytest.raises(IKError, match=r"experiment: unknown IK experiment 'spin'.*global_rotation"):
+        run_experiment(kin, "spin")
