@@ -331,7 +331,7 @@ def bench_sim_main(args: argparse.Namespace) -> int:
 
 # ----------------------------------------------------------------------- GelSight simulation
 # routing tactile record and routing bench tactile-sim: implemented in sim/gelsight_record.py
-# and sim/gelsight.py (GelSight sim author); thin wrappers here.
+# and sim/gelsight/ (GelSight sim author); thin wrappers here.
 
 def record_configure(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``routing tactile record``."""

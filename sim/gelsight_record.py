@@ -38,7 +38,8 @@ import numpy as np
 from routing.backend import TactileFrame
 from routing.errors import ConfigError, RoutingError, choices
 from routing.geometry import rot_axis
-from sim.gelsight import GEL_SIZE_M, GelSightParams, GelSightSim
+from routing.robot_description import GEL_SIZE_M
+from sim.gelsight import GelSightParams, GelSightSim
 
 
 @dataclass(frozen=True)

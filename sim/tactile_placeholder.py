@@ -1,6 +1,6 @@
 """THE placeholder of the simulated tactile sensors: flat, contact-free background frames.
 
-Until the GelSight simulation (``sim/gelsight.py``) is wired in, :class:`PlaceholderTactile`
+Until the GelSight simulation (``sim/gelsight/``) is wired in, :class:`PlaceholderTactile`
 returns, for both sensors, a (240, 320) float32 depth image of zeros (no indentation
 anywhere) and no markers, stamped with the current simulated time. It ignores contacts:
 tactile skills see "no good contact" with it.

@@ -1,4 +1,4 @@
-"""Simulated GelSight Mini (sim/gelsight.py) and `routing tactile record` (sim/gelsight_record.py)."""
+"""Simulated GelSight Mini (sim/gelsight/) and `routing tactile record` (sim/gelsight_record.py)."""
 
 from __future__ import annotations
 
@@ -109,7 +109,7 @@ def test_bent_cable_matches_mujoco_flex_ray_casting(monkeypatch):
     """Analytic capsule-chain depth = MuJoCo's own ray casting against the flex (mj_rayFlex):
     exact with a sphere at every joint, and within the documented bound r (1/cos(b/2) - 1)
     (< 0.06 units for bends b < 10 deg) with the faster joint extension."""
-    import sim.gelsight as gs
+    import sim.gelsight.geometry as gs
 
     scene = RecordScene("default", frames=3, seed=3)
     frames = list(scene.run())
