@@ -48,7 +48,7 @@ from routing.ik import (
     solve,
 )
 from routing.ik.experiments import INITIAL_Q_RAD, V_SHAPE_POINT_IN_TIP
-from routing.tactile import TactileEstimator
+from routing.tactile import TactileEstimate, TactileEstimator
 from routing.telemetry import telemetry_for
 
 #: Bottom point of each tip used for the V (tip frame, m): 12 mm below the sensor centre.
@@ -72,7 +72,7 @@ MAX_HAND_STEP_RAD = 0.05
 class TactileReading:
     """The newest tactile estimate and when its frames were captured (backend time, s)."""
 
-    estimate: object
+    estimate: TactileEstimate
     stamp_s: float
     new: bool
 
@@ -116,7 +116,7 @@ class ArmHandController:
         self.rz_rad = 0.0
         self.estimator = TactileEstimator()
         self._last_stamp = -np.inf
-        self._last_estimate = None
+        self._last_estimate: TactileEstimate | None = None
         self._last_estimate_stamp = -np.inf
         #: true once any estimate reported good contact: the sensors work on this backend
         self.tactile_seen_contact = False
