@@ -14,7 +14,7 @@ GelSight sensor frames (z = gel normal towards the other tip, y along the finger
 base, x along the cable). The V (paper Sec. III-C): the tips' bottoms, the point
 :data:`V_POINT_IN_TIP` (12 mm below the sensor centre), are pressed together with
 ``F_grip`` while the tips rotate by the gripping angle theta about their own x axes
-(``R_tip_in_H = R_adjust R_ref Rx(-theta)``, routing.ik.tasks).
+(``R_tip_in_H = R_adjust R_ref Rx(-theta)``, routing.ik.experiments).
 
 Only routing.backend / routing.ik / routing.force / routing.tactile are used: no MuJoCo, no
 simulation, no ground truth.
@@ -37,6 +37,7 @@ from routing.backend import (
 )
 from routing.errors import ConfigError
 from routing.force import grip_joint_targets
+from routing.geometry import pose_from, rot_x, rot_z
 from routing.ik import (
     HandPoseInWorld,
     Objective,
@@ -46,8 +47,8 @@ from routing.ik import (
     TipPoseInWorld,
     solve,
 )
-from routing.ik.tasks import INITIAL_Q_RAD, V_SHAPE_POINT_IN_TIP, rot_x, rot_z
-from routing.tactile import TactileEstimator
+from routing.ik.experiments import INITIAL_Q_RAD, V_SHAPE_POINT_IN_TIP
+from routing.tactile import TactileEstimate, TactileEstimator
 from routing.telemetry import telemetry_for
 
 #: Bottom point of each tip used for the V (tip frame, m): 12 mm below the sensor centre.
@@ -67,25 +68,11 @@ W_REL = np.array([100.0, 100.0, 100.0])
 MAX_HAND_STEP_RAD = 0.05
 
 
-def _rot(T: np.ndarray, R: np.ndarray) -> np.ndarray:
-    out = np.array(T, dtype=float)
-    out[:3, :3] = R
-    return out
-
-
-def pose_from(R: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """4x4 pose from rotation (3, 3) and position (3,) (m)."""
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = p
-    return T
-
-
 @dataclass(frozen=True)
 class TactileReading:
     """The newest tactile estimate and when its frames were captured (backend time, s)."""
 
-    estimate: object
+    estimate: TactileEstimate
     stamp_s: float
     new: bool
 
@@ -129,7 +116,7 @@ class ArmHandController:
         self.rz_rad = 0.0
         self.estimator = TactileEstimator()
         self._last_stamp = -np.inf
-        self._last_estimate = None
+        self._last_estimate: TactileEstimate | None = None
         self._last_estimate_stamp = -np.inf
         #: true once any estimate reported good contact: the sensors work on this backend
         self.tactile_seen_contact = False

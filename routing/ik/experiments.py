@@ -22,6 +22,7 @@ import numpy as np
 
 from routing.backend import HAND_FRAME, INDEX_TIP_FRAME, THUMB_TIP_FRAME
 from routing.errors import IKError, choices
+from routing.geometry import rot_x, rot_z, with_rotation
 from routing.ik.model import RobotKinematics
 from routing.ik.objectives import (
     HandPoseInWorld,
@@ -44,23 +45,7 @@ V_SHAPE_TILT_RAD = np.deg2rad(-20.0)
 GLOBAL_ROTATION_STEP_RAD = np.deg2rad(-15.0)
 GLOBAL_ROTATION_ANGLES_DEG = (15.0, 30.0, 45.0, 60.0, 75.0)
 V_SHAPE_ANGLES_DEG = (10.0, 20.0, 30.0, 40.0, 50.0)
-TASKS: tuple[str, ...] = ("global_rotation", "v_shape_rotation")
-
-
-def rot_x(a_rad: float) -> np.ndarray:
-    c, s = np.cos(a_rad), np.sin(a_rad)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def rot_z(a_rad: float) -> np.ndarray:
-    c, s = np.cos(a_rad), np.sin(a_rad)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _with_rotation(T: np.ndarray, R: np.ndarray) -> np.ndarray:
-    out = T.copy()
-    out[:3, :3] = R
-    return out
+EXPERIMENTS: tuple[str, ...] = ("global_rotation", "v_shape_rotation")
 
 
 def global_rotation_steps(kin: RobotKinematics, q0: np.ndarray = INITIAL_Q_RAD
@@ -79,7 +64,7 @@ def global_rotation_steps(kin: RobotKinematics, q0: np.ndarray = INITIAL_Q_RAD
         R = R @ rot_z(GLOBAL_ROTATION_STEP_RAD)
         steps.append([
             HandPoseInWorld(np.eye(4), [0, 0, 0, 0.05, 0.05, 0]),
-            TipPoseInWorld(INDEX_TIP_FRAME, _with_rotation(T_index, R), [100, 100, 100, 1, 1, 1]),
+            TipPoseInWorld(INDEX_TIP_FRAME, with_rotation(T_index, R), [100, 100, 100, 1, 1, 1]),
             TipPoseInHand(INDEX_TIP_FRAME, T_index_h, [0, 0, 0, 0, 0.1, 0.1]),
             TipPoseInHand(THUMB_TIP_FRAME, T_thumb_h, [0, 0, 0, 0, 0.1, 0.1]),
             RelativeTipPositionInHand(rel0, [10, 10, 10]),
@@ -112,8 +97,8 @@ def v_shape_steps(kin: RobotKinematics, q0: np.ndarray = INITIAL_Q_RAD
     steps = []
     for angle_deg in V_SHAPE_ANGLES_DEG:
         grip = rot_x(-np.deg2rad(angle_deg))
-        tgt_index = _with_rotation(T_index_h, tilt @ T_index_h[:3, :3] @ grip)
-        tgt_thumb = _with_rotation(T_thumb_h, tilt @ T_thumb_h[:3, :3] @ grip)
+        tgt_index = with_rotation(T_index_h, tilt @ T_index_h[:3, :3] @ grip)
+        tgt_thumb = with_rotation(T_thumb_h, tilt @ T_thumb_h[:3, :3] @ grip)
         steps.append([
             HandPoseInWorld(Th, [0, 0, 0, 10, 10, 10]),
             TipPoseInWorld(INDEX_TIP_FRAME, T_index_w, [100, 100, 100, 0, 0, 0], point_in_tip=pt),
@@ -145,10 +130,10 @@ STEP_BUILDERS: dict[str, Callable[..., list[list[Objective]]]] = {
 
 
 @dataclass
-class TaskRun:
+class ExperimentRun:
     """Per-step results of one experiment with one method."""
 
-    task: str
+    experiment: str
     method: str
     results: list[IKResult] = field(default_factory=list)
     ms: list[float] = field(default_factory=list)
@@ -166,8 +151,8 @@ class TaskRun:
         return [r.iterations for r in self.results]
 
 
-def run_task(kin: RobotKinematics, task: str, method: str = "fast", repeats: int = 0,
-             authors_bounds: bool = True, q0: np.ndarray = INITIAL_Q_RAD) -> TaskRun:
+def run_experiment(kin: RobotKinematics, experiment: str, method: str = "fast", repeats: int = 0,
+                   authors_bounds: bool = True, q0: np.ndarray = INITIAL_Q_RAD) -> ExperimentRun:
     """Run one experiment: solve every step warm-started from the previous solution.
 
     ``repeats`` > 0 also times each step: median (``ms``) and minimum (``ms_min``) wall
@@ -175,12 +160,12 @@ def run_task(kin: RobotKinematics, task: str, method: str = "fast", repeats: int
     from the same warm start, ms.
     ``authors_bounds`` narrows joint "0" to +-pi/4 as the authors' code does.
     """
-    if task not in STEP_BUILDERS:
-        raise IKError(f"task: unknown IK experiment {task!r}; {choices(TASKS)}")
+    if experiment not in STEP_BUILDERS:
+        raise IKError(f"experiment: unknown IK experiment {experiment!r}; {choices(EXPERIMENTS)}")
     bounds = kin.bounds_with(AUTHORS_BOUND_OVERRIDES) if authors_bounds else None
-    steps = STEP_BUILDERS[task](kin, q0)
-    reference = v_shape_reference(kin, q0) if task == "v_shape_rotation" else None
-    run = TaskRun(task, method)
+    steps = STEP_BUILDERS[experiment](kin, q0)
+    reference = v_shape_reference(kin, q0) if experiment == "v_shape_rotation" else None
+    run = ExperimentRun(experiment, method)
     q = np.array(q0, dtype=float)
     for objectives in steps:
         res = solve(kin, q, objectives, method=method, bounds=bounds)
