@@ -84,7 +84,10 @@ def wilson95(successes: int, n: int) -> tuple[float, float]:
     den = 1.0 + z2 / n
     centre = (p + z2 / (2 * n)) / den
     half = Z95 * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / den
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # exact ends at 0 and n successes (centre - half rounds to 5.6e-17 for e.g. n = 3)
+    low = 0.0 if successes <= 0 else max(0.0, centre - half)
+    high = 1.0 if successes >= n else min(1.0, centre + half)
+    return low, high
 
 
 # ---------------------------------------------------------------------------- running one task
@@ -579,8 +582,8 @@ def summary_png(s: dict[str, Any], path: Path, max_factors: int = 6) -> bool:
         cells = sorted(groups[name], key=lambda vc: _value_key(vc[0]))
         rates = [c["successes"] / max(c["episodes"], 1) for _, c in cells]
         ci = [wilson95(c["successes"], c["episodes"]) for _, c in cells]
-        err = [[r - a for r, (a, _) in zip(rates, ci, strict=True)],
-               [b - r for r, (_, b) in zip(rates, ci, strict=True)]]
+        err = [[max(0.0, r - a) for r, (a, _) in zip(rates, ci, strict=True)],
+               [max(0.0, b - r) for r, (_, b) in zip(rates, ci, strict=True)]]
         x = list(range(len(cells)))
         ax.bar(x, rates, yerr=err, capsize=4, color="#6aa0d8")
         ax.set_xticks(x, [f"{v}\n(n={c['episodes']})" for v, c in cells], fontsize=7)

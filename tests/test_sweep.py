@@ -46,6 +46,10 @@ def test_wilson_interval():
     lo, hi = sweep.wilson95(8, 10)
     assert lo == pytest.approx(0.4902, abs=1e-3) and hi == pytest.approx(0.9433, abs=1e-3)
     assert sweep.wilson95(0, 5)[0] == 0.0 and sweep.wilson95(5, 5)[1] == 1.0
+    # exactly 0 / 1 at the ends for every n (rounding gave 5.6e-17 at n = 3, and the summary
+    # plot's error bars then failed with "'yerr' must not contain negative values")
+    for n in range(1, 300):
+        assert sweep.wilson95(0, n)[0] == 0.0 and sweep.wilson95(n, n)[1] == 1.0
 
 
 def test_sweep_outcomes_follow_the_sampled_factors_and_resume(tmp_path, fake_env, monkeypatch):
