@@ -19,12 +19,6 @@ from skills.base import ControlledSkill, Line
 from skills.controller import CENTRE_IN_TIP, V_POINT_IN_TIP
 
 
-def both_good(ctl) -> bool | None:
-    """True/False from the newest tactile estimate; None when there is no estimate yet."""
-    r = ctl.tactile()
-    return None if r is None else bool(r.estimate.good_contact)
-
-
 @register_skill
 class RobustGrasp(ControlledSkill):
     """Grasp the cable near a point under a few cm of position uncertainty."""
@@ -104,7 +98,8 @@ class RobustGrasp(ControlledSkill):
     def _judge(self) -> Status:
         prm, ctl = self.params, self.ctl
         gap = ctl.gel_gap_m()
-        tactile = both_good(ctl)
+        r = ctl.tactile()   # None before any estimate
+        tactile = None if r is None else bool(r.estimate.good_contact)
         if tactile is False and ctl.tactile_seen_contact:
             self.feedback_message = "tactile: no good contact on both pads after closing"
             return Status.FAILURE
@@ -112,12 +107,11 @@ class RobustGrasp(ControlledSkill):
         # squeezed below min_gap_m (rope, 3 mm: 1.2 mm gap at 1 N). With no cable the bare
         # gels touch (0.8 mm gap) and the estimate can still say "good" from one pad alone
         # (0 and 1249 points), so both pads must see contact, and min_gap_tactile_m holds
-        r = ctl.tactile(run_estimator=False)
-        both = bool(tactile) and r is not None and min(r.estimate.n_points) > 0
+        both = r is not None and bool(tactile) and min(r.estimate.n_points) > 0
         lower = min(prm["min_gap_tactile_m"], prm["min_gap_m"]) if both else prm["min_gap_m"]
         if not (lower <= gap <= prm["max_gap_m"]):
             self.feedback_message = (f"no cable between the fingers: gel gap {gap * 1e3:.1f} mm "
-                                     f"outside [{prm['min_gap_m'] * 1e3:.1f}, "
+                                     f"outside [{lower * 1e3:.1f}, "
                                      f"{prm['max_gap_m'] * 1e3:.1f}] mm")
             return Status.FAILURE
         # re-centre: put the hand's grip centre where the fingers met the cable

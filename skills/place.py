@@ -137,11 +137,8 @@ class PlaceOnFixture(ControlledSkill):
         p0 = ctl.grip_point_w if ctl.grip_point_w is not None else ctl.centre_w()
         self.lines = [Line(p0, self.above, prm["speed_m_s"]),
                       Line(self.above, self.press, 0.5 * prm["speed_m_s"])]
-        self.retreat = self.press + np.array([0.0, 0.0, prm["retreat_m"]])
         self.k = 0
         self.t_seg = self.backend.time_s()
-        # the pads' x axes (the held cable) along the slot: H's yaw = slot yaw - 90 deg
-        self.R0 = ctl.hand_rot_w.copy()
         self.rx0, self.rz0 = ctl.rx_rad, ctl.rz_rad   # R_adjust left by the following (rad)
         self.check_tare_n: np.ndarray | None = None
         self.side_force_n = 0.0
@@ -151,11 +148,13 @@ class PlaceOnFixture(ControlledSkill):
         self.press_w = self.press.copy()   # press point of the current attempt (W, m)
         #: (offset across the slot (m), sensed side force (N)) of each finished attempt
         self.attempt_log: list[tuple[float, float]] = []
-        self.slot_w = np.array([d[0], d[1], 0.0]) / max(float(np.hypot(d[0], d[1])), 1e-9)
+        h = max(float(np.hypot(d[0], d[1])), 1e-9)
+        self.slot_w = np.array([d[0], d[1], 0.0]) / h   # slot direction, horizontal (W)
         self.pulled = False
         self.pull_force_n = 0.0   # sensed pull at the end of the draw (N)
         self.pulled_m = 0.0       # length of the draw (m)
-        self.side_w = np.array([-d[1], d[0], 0.0]) / max(float(np.hypot(d[0], d[1])), 1e-9)
+        self.side_w = np.array([-d[1], d[0], 0.0]) / h  # across the slot (W)
+        # the pads' x axes (the held cable) along the slot: H's yaw = slot yaw - 90 deg
         self.yaw = float(np.arctan2(d[1], d[0]) - np.pi / 2)
         # the seat check actually used: the slip check needs sensors that have reported
         # contact in this run (blank frames, e.g. `--tactile off`: the side-force check)
@@ -302,7 +301,7 @@ class PlaceOnFixture(ControlledSkill):
             return Status.RUNNING
         if self.phase == "retreat":
             # straight up (no press force); the slip check reads the tactile shear meanwhile
-            retreat = self.press_w + np.array([0.0, 0.0, prm["retreat_m"]])
+            retreat = self._retreat_w()
             u = min(1.0, t / max(prm["retreat_m"] / (0.5 * prm["speed_m_s"]), 1e-6))
             grip = prm["check_grip_n"] if self.method == "slip" else None
             self._command(self.press_w + u * (retreat - self.press_w), 0.0, grip)
@@ -315,11 +314,15 @@ class PlaceOnFixture(ControlledSkill):
                 return Status.RUNNING
             return self._verdict_side_force()
         # settle after the lift (slip check): hold, then read the shear on a fresh frame
-        self._command(self.press_w + np.array([0.0, 0.0, prm["retreat_m"]]), 0.0)
+        self._command(self._retreat_w(), 0.0)
         ctl.tactile()
         if t < SLIP_SETTLE_S:
             return Status.RUNNING
         return self._verdict_slip()
+
+    def _retreat_w(self) -> np.ndarray:
+        """End of the retreat lift (W, m): ``retreat_m`` above the current press point."""
+        return self.press_w + np.array([0.0, 0.0, self.params["retreat_m"]])
 
     def _shear_along_mm(self) -> tuple[float | None, int]:
         """(mean marker shear along the fingers (sensor y, mm) over the pads in contact,
