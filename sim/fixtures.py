@@ -54,7 +54,8 @@ FLAP_PRELOAD_RAD = 0.5
 #: that centres a pressed cable on the entrance (flat flaps let an off-centre cable rest on
 #: one flap).
 FLAP_CLOSED_RAD = 0.0
-#: Hinge range (deg, down positive): the stop at 0 is what holds a seated cable in.
+#: Hinge range (deg, down positive): the stop at 0 is what holds a seated cable in. The MJCF
+#: gets radians (the scene's and the robot's ``<compiler angle="radian"/>``).
 FLAP_RANGE_DEG: tuple[float, float] = (0.0, 90.0)
 #: Friction of the flaps (smooth plastic: the cable slides over them into the clip).
 FLAP_FRICTION = 0.3
@@ -220,9 +221,10 @@ def _flap_parts(geom: ClipGeometry, cls: str) -> list[str]:
                    f'pos="{_fmt([0, sign * y_h, z_h])}" quat="{_fmt(qc)}">')
         out.append(f'    <joint name="fixture_{geom.name}_flap_{side}" type="hinge" '
                    f'axis="{_fmt([sign, 0, 0])}" limited="true" '
-                   f'range="{FLAP_RANGE_DEG[0]:g} {FLAP_RANGE_DEG[1] - math.degrees(FLAP_CLOSED_RAD):.6g}" '
+                   f'range="{math.radians(FLAP_RANGE_DEG[0]):.9g} '
+                   f'{math.radians(FLAP_RANGE_DEG[1]) - FLAP_CLOSED_RAD:.9g}" '
                    f'stiffness="{geom.flap_stiffness_nm_rad:g}" '
-                   f'springref="{-math.degrees(FLAP_PRELOAD_RAD):.6g}" '
+                   f'springref="{-FLAP_PRELOAD_RAD:.6g}" '
                    f'damping="{flap_damping_nms_rad(geom.flap_stiffness_nm_rad):.6g}" '
                    f'armature="{FLAP_ARMATURE_KG_M2:g}" solreflimit="{_fmt(FLAP_SOLREFLIMIT)}" '
                    f'solimplimit="{_fmt(FLAP_SOLIMPLIMIT)}"/>')

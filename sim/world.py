@@ -136,7 +136,9 @@ def scene_xml(scene: SceneConfig, timestep_s: float = DEFAULT_TIMESTEP_S,
     clips = "\n    ".join(clip_xml(clip_geometry(f, scene)) for f in scene.fixtures)
     t = scene.table
     cx, cy = t.center_m
+    # angles in radians, as in the robot's MJCF (the clips' hinge ranges and spring refs)
     return f"""<mujoco model="routing_scene_{scene.name}">
+  <compiler angle="radian"/>
   {_options_xml(timestep_s)}
   <visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>
   <asset>

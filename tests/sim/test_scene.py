@@ -260,6 +260,24 @@ def test_a_flap_clip_keeps_the_cable_under_1n_pulls_and_its_flaps_open_downwards
                                 "pull_along")), res
 
 
+def test_flap_hinges_are_the_same_with_and_without_the_robot():
+    """The flaps' range (0 .. 90 deg) and spring preload (FLAP_PRELOAD_RAD) are radians in
+    both worlds: the robot's MJCF compiles with angle="radian", and the clip's degrees were
+    once read as radians there (preload 28.6 rad: 57x the closing torque, no 90 deg stop)."""
+    from sim.fixtures import FLAP_PRELOAD_RAD
+
+    scene = parse_scene({"fixtures": [{"name": "c1", "position_m": [0.45, 0.05],
+                                       "entrance": "flaps", "height_m": 0.035}]})
+    for robot in (False, True):
+        model = build_world(scene, robot=robot).model
+        flaps = [j for j in range(model.njnt)
+                 if "flap" in (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or "")]
+        assert len(flaps) == 2, robot
+        for j in flaps:
+            assert model.jnt_range[j] == pytest.approx([0.0, math.pi / 2]), robot
+            assert model.qpos_spring[model.jnt_qposadr[j]] == pytest.approx(-FLAP_PRELOAD_RAD)
+
+
 def test_followed_after_seated_metric_counts_arc_length_gained_after_the_first_seating():
     """SimGroundTruth.metrics()['followed_after_seated_m']: None until a clip is seated with
     the cable between the pads; then max arc length between the pads - the first one."""
