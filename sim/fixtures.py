@@ -49,7 +49,11 @@ FLAP_ENTRANCE_RATIO = 0.1
 FUNNEL_TOP_RATIO = 4.0
 FLAP_THICKNESS_M = 0.001
 FLAP_STIFFNESS_NM_RAD = 1e-4
-FLAP_PRELOAD_RAD = 0.5
+#: (FLAP_PRELOAD_RAD) The hinge springs are wound this far past closed: the closing torque is
+#: k x 3.0 .. 4.6 rad over the range, so the flaps (2e-6 kg m^2) snap shut behind a passing
+#: cable in ~0.2 s; with 0.5 rad they took ~1 s and a seated tube was lifted out between
+#: the still open flaps (docs/scene.md).
+FLAP_PRELOAD_RAD = 3.0
 #: Closed angle of the flaps (rad, down from horizontal): the closed flaps form a shallow V
 #: that centres a pressed cable on the entrance (flat flaps let an off-centre cable rest on
 #: one flap).

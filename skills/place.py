@@ -7,17 +7,14 @@ orientation (the following's R_adjust would tilt them onto the clip).
 
 Seat check (``check``), never ground truth:
 
-- ``slip``: lift ``retreat_m`` with the grip lowered to ``check_grip_n`` and read
+- ``slip`` (default): lift ``retreat_m`` with the grip lowered to ``check_grip_n`` and read
   the tactile marker shear along the fingers (sensor y, mean of the pads). A cable seated in
   the clip 3 cm away is held down: it slides through the lightened grasp and drags the gels
-  towards the fingertips (the shear drops from about +0.5 to about -0.5 mm); a cable lying
+  towards the fingertips (the shear drops by 0.37-0.71 mm to -0.20..-0.32 mm); a cable lying
   on the clip or free comes up with the fingers. No tactile contact at the press point means
   the cable is not in the grasp at all. Independent of the cable's bending stiffness (the
-  side force below is not: a seated soft tube reads 0.1-0.4 N), but a cable lying on the
-  clip's top drawn taut by the press slides as well (false "seated"; docs/skills.md), so it
-  is not the default.
-- ``side_force`` (default; also used when ``slip`` is asked for and the sensors never
-  reported contact, e.g. blank frames):
+  side force below is not: a seated rope reads 0.07 N, a seated soft tube 0.07-0.48 N).
+- ``side_force`` (used when the sensors never reported contact, e.g. blank frames):
   move ``check_m`` to the side of the slot and back; a seated cable holds the fingers back
   (``ArmHandController.hand_force_w``: the servo deflections, eq. 2 read backwards). When it
   says "not seated" the skill can search across the slot (``attempts`` > 1: lift
@@ -57,7 +54,10 @@ class PlaceOnFixture(ControlledSkill):
             "clip along the slot direction at carry height with the pads turned along the slot, "
             "lower to press_height_m (optionally rolling the hand by tilt_deg about H's X), "
             "hold for press_s, pressing down with press_force_n through the fingers (eq. 2); "
-            "then check the seat by sensing: move check_m to the side of the slot and back; "
+            "then check the seat by sensing (check): slip = lift retreat_m with the grip "
+            "lowered to check_grip_n, a seated cable is held down by the clip and the "
+            "tactile shear along the fingers reverses; side_force (without tactile contact) "
+            "= move check_m to the side of the slot and back, "
             "a seated cable holds the fingers back (force from the servo deflections); less "
             "than check_min_n is 'not seated': lift retry_lift_m, shift the press point across the "
             "slot by the next of +s, -s, +2s, -2s, ... (s = retry_step_m), lower, press and "
@@ -85,18 +85,20 @@ class PlaceOnFixture(ControlledSkill):
             Param("press_force_n", "float", unit="N", default=0.3, min=0.0, max=2.0,
                   doc="downward force added at the gel centres while lowering and pressing "
                       "(eq. 2, split over the two fingers)"),
-            Param("check", "str", default="side_force", choices=("slip", "side_force", "none"),
-                  doc="seat check: side_force = the servo-force side move (default); slip = "
-                      "the tactile marker shear along the fingers during the retreat lift (a "
-                      "seated cable is held down by the clip and drags the gels towards the "
-                      "fingertips; also a cable drawn taut over the clip's top: not the "
-                      "default, docs/skills.md; side_force when the sensors never reported "
-                      "contact); none"),
-            Param("check_slip_mm", "float", unit="mm", default=0.5, min=0.01, max=5.0,
+            Param("check", "str", default="slip", choices=("slip", "side_force", "none"),
+                  doc="seat check: slip (default) = the tactile marker shear along the "
+                      "fingers during the retreat lift (a seated cable is held down by the "
+                      "clip and drags the gels towards the fingertips; side_force when the "
+                      "sensors never reported contact, e.g. blank frames); side_force = the "
+                      "servo-force side move (misses seated soft cables: docs/skills.md); none"),
+            Param("check_slip_mm", "float", unit="mm", default=0.3, min=0.01, max=5.0,
                   doc="slip check: seated when the marker shear along the fingers (mean of "
                       "the two pads, sensor y, + towards the finger base) drops by at least "
-                      "this from the press to the end of the lift and ends below 0 (the gels "
-                      "dragged towards the fingertips)"),
+                      "this from the press to the end of the lift and ends at or below "
+                      "check_slip_end_mm (the gels dragged towards the fingertips)"),
+            Param("check_slip_end_mm", "float", unit="mm", default=-0.15, min=-5.0, max=5.0,
+                  doc="slip check: the largest shear along the fingers at the end of the "
+                      "lift that counts as seated (mm; below 0: towards the fingertips)"),
             Param("check_grip_n", "float", unit="N", default=0.5, min=0.05, max=3.0,
                   doc="slip check: grip force during the lift, low enough that a seated "
                       "cable slides through the grasp instead of being pulled out of the clip"),
@@ -352,10 +354,12 @@ class PlaceOnFixture(ControlledSkill):
         lim = prm["check_slip_mm"]
         text = (f"the marker shear along the fingers went {y0:+.2f} -> {y1:+.2f} mm during "
                 f"the {prm['retreat_m']:g} m lift")
-        if self.slip_mm < lim or y1 >= 0.0:
+        end = prm["check_slip_end_mm"]
+        if self.slip_mm < lim or y1 > end:
             self.feedback_message = (f"cable not seated: {text} (seated: a drop >= {lim:g} mm, "
-                                     "check_slip_mm, to below 0; the cable came up with the "
-                                     "fingers, nothing held it down)")
+                                     f"check_slip_mm, to <= {end:+g} mm, check_slip_end_mm; "
+                                     "the cable came up with the fingers, nothing held it "
+                                     "down)")
             return Status.FAILURE
         self.feedback_message = f"seated: {text}: the clip held the cable down"
         return Status.SUCCESS

@@ -17,7 +17,7 @@ def _place_node(ep):
 def test_place_on_fixture_seats_the_cable_and_the_demo_follows_on(seed):
     """trees/cable_routing.yaml: clip_b is empty until PlaceOnFixture, seated when it ends,
     still seated at the end of the second follow, which gains >= 0.15 m of cable; the
-    skill's own seat check (sensed side force) agrees."""
+    skill's own seat check (the tactile slip during the lift) agrees."""
     seated_during: dict[str, list[bool]] = {}
 
     def hook(b, gt, leaf):
@@ -31,8 +31,9 @@ def test_place_on_fixture_seats_the_cable_and_the_demo_follows_on(seed):
     assert seated_during["PlaceOnFixture"][-1]       # seated when the press ends
     assert all(seated_during["follow_second_direction"])  # and it stays seated
     place = _place_node(ep)
-    assert place.method == "side_force"
-    assert place.side_force_n >= place.params["check_min_n"], place.feedback_message
+    assert place.method == "slip"
+    assert place.slip_mm >= place.params["check_slip_mm"], place.feedback_message
+    assert place.shear_after_mm <= place.params["check_slip_end_mm"], place.feedback_message
     m = gt.metrics()
     assert m["seated_fixtures"] == ["clip_b"]
     assert m["cable_between_pads"]
@@ -78,7 +79,8 @@ def test_the_slip_check_reads_the_clip_holding_the_cable_down(tmp_path):
     assert place.method == "slip"
     assert ep.bundle.ground_truth.metrics()["ever_seated_fixtures"] == ["clip_b"]
     assert place.status == Status.SUCCESS, place.feedback_message
-    assert place.slip_mm >= place.params["check_slip_mm"] and place.shear_after_mm < 0.0
+    assert place.slip_mm >= place.params["check_slip_mm"]
+    assert place.shear_after_mm <= place.params["check_slip_end_mm"]
     assert not place.attempt_log
 
 
