@@ -380,8 +380,8 @@ def _insertion_force_n(world, max_force_n: float = 0.5, ramp_s: float = 2.5) -> 
     return None
 
 
-def test_the_flap_clip_takes_the_cable_at_about_0p12n_and_not_under_its_weight():
-    """Insertion force of the default flap clip (docs/scene.md: 0.12 N): more than the
+def test_the_flap_clip_takes_the_cable_at_about_0p2n_and_not_under_its_weight():
+    """Insertion force of the default flap clip (docs/scene.md: 0.21 N): more than the
     cable's weight, far less than the 1 N it holds."""
     f = _insertion_force_n(_press_scene(entrance="flaps"))
     assert f is not None and 0.06 < f < 0.25, f
