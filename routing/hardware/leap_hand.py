@@ -21,186 +21,66 @@ servo has had no good reply for ``servo_timeout_s`` or reports a hardware error;
 names the servo, the register and the SDK's own text (``getTxRxResult``/``getRxPacketError``).
 
 Angles: LEAP angle = URDF joint angle + pi; ticks = LEAP angle x 4096 / 2 pi.
+
+This module is the driver; the bus (control table, units, SDK port) is
+:mod:`routing.hardware.dynamixel`, the settings and the EEPROM set-up are
+:mod:`routing.hardware.leap_hand_config`; both re-exported here.
 """
 
 from __future__ import annotations
 
 import logging
-import os
-import select
 import time
-from dataclasses import dataclass, fields
-from pathlib import Path
-from typing import Any, Literal
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from routing import hand_servo
-from routing.backend import HAND_JOINT_NAMES
-from routing.errors import BackendError, ConfigError
+from routing.errors import BackendError
 from routing.hand_servo import DXL_TICKS_PER_REV
+from routing.hardware.dynamixel import (
+    ADDR_CURRENT_LIMIT,
+    ADDR_GOAL_CURRENT,
+    ADDR_GOAL_POSITION,
+    ADDR_HARDWARE_ERROR_STATUS,
+    ADDR_OPERATING_MODE,
+    ADDR_POSITION_D_GAIN,
+    ADDR_POSITION_I_GAIN,
+    ADDR_POSITION_P_GAIN,
+    ADDR_PRESENT_CURRENT,
+    ADDR_PRESENT_POSITION,
+    ADDR_PRESENT_VELOCITY,
+    ADDR_RETURN_DELAY_TIME,
+    ADDR_TORQUE_ENABLE,
+    DXL_CURRENT_UNIT_MA,
+    DXL_RPM_UNIT,
+    EEPROM_END,
+    ERRBIT_ALERT,
+    HARDWARE_ERROR_BITS,
+    MODE_CURRENT_BASED_POSITION,
+    REGISTERS,
+    RETURN_DELAY_UNIT_US,
+    STATE_READ_LENGTH,
+    TWO_PI,
+    hardware_error_text,
+    import_sdk,
+    port_with_timeout,
+    rad_to_ticks,
+    register_name,
+    ticks_to_rad,
+    to_signed,
+    usb_latency_timer_ms,
+)
+from routing.hardware.leap_hand_config import (
+    HAND_SAFE_POLICIES,
+    LEAP_SERVO_IDS,
+    HandSafePolicy,
+    LeapHandSettings,
+    check_latency_timer,
+    configure_servos,
+)
 
 log = logging.getLogger(__name__)
-
-TWO_PI = 2.0 * np.pi
-DXL_RPM_UNIT = 0.229  # rev/min per Present Velocity unit
-DXL_CURRENT_UNIT_MA = 1.0  # mA per Present Current / Goal Current unit (XC330)
-RETURN_DELAY_UNIT_US = 2.0  # Return Delay Time unit, microseconds
-
-# Dynamixel X-series (XC330) control table, Protocol 2.0: address -> (name, size in bytes).
-ADDR_RETURN_DELAY_TIME = 9
-ADDR_OPERATING_MODE = 11
-ADDR_CURRENT_LIMIT = 38
-ADDR_TORQUE_ENABLE = 64
-ADDR_HARDWARE_ERROR_STATUS = 70
-ADDR_POSITION_D_GAIN = 80
-ADDR_POSITION_I_GAIN = 82
-ADDR_POSITION_P_GAIN = 84
-ADDR_GOAL_CURRENT = 102
-ADDR_GOAL_POSITION = 116
-ADDR_PRESENT_CURRENT = 126
-ADDR_PRESENT_VELOCITY = 128
-ADDR_PRESENT_POSITION = 132
-STATE_READ_LENGTH = 10  # 126..135: current (2), velocity (4), position (4)
-EEPROM_END = 64  # addresses below are EEPROM (writable only with torque off)
-REGISTERS: dict[int, tuple[str, int]] = {
-    ADDR_RETURN_DELAY_TIME: ("Return Delay Time", 1),
-    ADDR_OPERATING_MODE: ("Operating Mode", 1),
-    ADDR_CURRENT_LIMIT: ("Current Limit", 2),
-    ADDR_TORQUE_ENABLE: ("Torque Enable", 1),
-    ADDR_HARDWARE_ERROR_STATUS: ("Hardware Error Status", 1),
-    ADDR_POSITION_D_GAIN: ("Position D Gain", 2),
-    ADDR_POSITION_I_GAIN: ("Position I Gain", 2),
-    ADDR_POSITION_P_GAIN: ("Position P Gain", 2),
-    ADDR_GOAL_CURRENT: ("Goal Current", 2),
-    ADDR_GOAL_POSITION: ("Goal Position", 4),
-    ADDR_PRESENT_CURRENT: ("Present Current", 2),
-    ADDR_PRESENT_VELOCITY: ("Present Velocity", 4),
-    ADDR_PRESENT_POSITION: ("Present Position", 4),
-}
-MODE_CURRENT_BASED_POSITION = 5
-#: Hardware Error Status (70) bits.
-HARDWARE_ERROR_BITS: dict[int, str] = {0: "input voltage", 2: "overheating", 3: "motor encoder",
-                                       4: "electrical shock", 5: "overload"}
-ERRBIT_ALERT = 0x80  # status packet error byte: the servo has a hardware error
-LEAP_SERVO_IDS: tuple[int, ...] = tuple(range(16))
-
-HandSafePolicy = Literal["hold", "open", "relax"]
-HAND_SAFE_POLICIES: tuple[str, ...] = ("hold", "open", "relax")
-
-
-def register_name(addr: int, length: int | None = None) -> str:
-    """'Goal Position (116)' or, for a block read, 'Present Current..Present Position (126, 10 bytes)'."""
-    name = REGISTERS.get(addr, (f"address {addr}", 0))[0]
-    if length is None or length == REGISTERS.get(addr, ("", -1))[1]:
-        return f"{name} ({addr})"
-    last = max((a for a in REGISTERS if addr <= a < addr + length), default=addr)
-    return f"{name}..{REGISTERS[last][0]} ({addr}, {length} bytes)"
-
-
-def hardware_error_text(status: int) -> str:
-    """Names of the bits set in a Hardware Error Status value."""
-    names = [n for bit, n in HARDWARE_ERROR_BITS.items() if status & (1 << bit)]
-    return ", ".join(names) if names else "no bit named"
-
-
-def rad_to_ticks(q_rad: np.ndarray) -> np.ndarray:
-    """URDF joint angle (rad) -> Dynamixel position ticks (the LEAP Hand's zero is at pi)."""
-    return np.round((np.asarray(q_rad, dtype=float) + np.pi) * DXL_TICKS_PER_REV / TWO_PI
-                    ).astype(np.int64)
-
-
-def ticks_to_rad(ticks: np.ndarray) -> np.ndarray:
-    """Dynamixel position ticks -> URDF joint angle (rad)."""
-    return np.asarray(ticks, dtype=float) * TWO_PI / DXL_TICKS_PER_REV - np.pi
-
-
-def _signed(value: int, nbytes: int) -> int:
-    return int.from_bytes(int(value).to_bytes(nbytes, "little", signed=False), "little", signed=True)
-
-
-@dataclass(frozen=True)
-class LeapHandSettings:
-    """Bus, gains and watchdog of the LEAP Hand (Dynamixel units unless the name says)."""
-
-    port: str = "/dev/ttyUSB0"
-    baudrate: int = 4_000_000
-    # gains and current cap: routing.hand_servo (the same numbers make the sim's servos)
-    kp: int = hand_servo.LEAP_P_GAIN    # Position P Gain (84), as in the LEAP Hand API
-    ki: int = hand_servo.LEAP_I_GAIN    # Position I Gain (82); eq. (2) assumes 0
-    kd: int = hand_servo.LEAP_D_GAIN    # Position D Gain (80)
-    side_gain_scale: float = hand_servo.LEAP_SIDE_GAIN_SCALE  # P and D factor on the side joints
-    side_ids: tuple[int, ...] = hand_servo.LEAP_SIDE_IDS      # MCP side-to-side: index, middle, ring
-    goal_current_ma: int = hand_servo.LEAP_GOAL_CURRENT_MA    # Goal Current (102, RAM): mode 5's cap
-    #: Dynamixel id of each active joint in HAND_JOINT_NAMES order (LEAP motor id = joint name).
-    motor_ids: tuple[int, ...] = tuple(int(n) for n in HAND_JOINT_NAMES)
-    #: Middle and ring finger servos, held at URDF angle 0.
-    fixed_ids: tuple[int, ...] = (4, 5, 6, 7, 8, 9, 10, 11)
-    retries: int = 2            # extra sync reads of the servos that did not answer, per cycle
-    servo_timeout_s: float = 0.05     # watchdog: longest time a servo may go without a good reply
-    max_cycle_late_s: float = 0.05    # watchdog: longest lateness of a control cycle's start
-    error_poll_hz: float = 10.0       # rate of the Hardware Error Status (70) sync read
-    reply_timeout_ms: float | None = None  # per packet; None: bytes + delays + 2 x latency + 2 ms
-    startup_reply_timeout_ms: float = 20.0  # per packet during start-up (not time-critical)
-    # EEPROM, written only by `routing hardware configure` (None: leave as it is)
-    current_limit_ma: int | None = None    # Current Limit (38)
-    return_delay_us: int | None = 0        # Return Delay Time (9), factory 500 us
-
-    def __post_init__(self) -> None:
-        ids = self.all_ids
-        if sorted(ids) != sorted(set(ids)) or any(not 0 <= i <= 252 for i in ids):
-            raise ConfigError(f"hand: motor_ids + fixed_ids must be distinct ids in [0, 252], got {ids}")
-        if len(self.motor_ids) != len(HAND_JOINT_NAMES):
-            raise ConfigError(f"hand.motor_ids: expected {len(HAND_JOINT_NAMES)} ids "
-                              f"({', '.join(HAND_JOINT_NAMES)}), got {len(self.motor_ids)}")
-        for name, lo, hi in (("kp", 0, 16383), ("ki", 0, 16383), ("kd", 0, 16383),
-                             ("goal_current_ma", 0, 1750), ("retries", 0, 10)):
-            value = getattr(self, name)
-            if not isinstance(value, int) or not lo <= value <= hi:
-                raise ConfigError(f"hand.{name}: expected an integer in [{lo}, {hi}], got {value!r}")
-        for name in ("servo_timeout_s", "max_cycle_late_s", "error_poll_hz", "side_gain_scale",
-                     "startup_reply_timeout_ms"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not value > 0:
-                raise ConfigError(f"hand.{name}: expected a positive number, got {value!r}")
-        if self.return_delay_us is not None and not 0 <= self.return_delay_us <= 508:
-            raise ConfigError(f"hand.return_delay_us: expected 0..508 us, got {self.return_delay_us!r}")
-
-    @property
-    def all_ids(self) -> tuple[int, ...]:
-        """Every servo on the bus: the active joints, then the fixed ones."""
-        return tuple(self.motor_ids) + tuple(self.fixed_ids)
-
-    def gains(self, dxl_id: int) -> tuple[int, int, int]:
-        """(P, I, D) of one servo."""
-        scale = self.side_gain_scale if dxl_id in self.side_ids else 1.0
-        return round(self.kp * scale), self.ki, round(self.kd * scale)
-
-    def kp_nm_per_rad(self, dxl_id: int | None = None) -> float:
-        """Servo stiffness in N m/rad (routing.hand_servo.kp_nm_per_rad): P gain / 128 (mA per
-        tick of error) x 4096 / 2 pi (ticks/rad) x 0.52 N m/A (XC330-M288 stall point); P 600
-        gives 1.59 N m/rad. Without an id: the flexion joints' value (the side joints 0, 4, 8
-        have x0.75)."""
-        kp = self.kp if dxl_id is None else self.gains(dxl_id)[0]
-        return hand_servo.kp_nm_per_rad(kp)
-
-    def torque_limit_nm(self) -> float:
-        """Torque cap of the Goal Current, N m (routing.hand_servo.torque_limit_nm): 0.182 at 350 mA."""
-        return hand_servo.torque_limit_nm(self.goal_current_ma)
-
-    @classmethod
-    def from_mapping(cls, data: dict[str, Any], where: str) -> LeapHandSettings:
-        """Settings from the hardware file's ``hand:`` mapping (``where`` names the file)."""
-        known = {f.name for f in fields(cls)}
-        bad = set(data) - known
-        if bad:
-            raise ConfigError(f"{where}: unknown hand key(s) {sorted(bad)}; "
-                              f"valid: {', '.join(sorted(known))}")
-        try:
-            return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
-        except ConfigError as exc:
-            raise ConfigError(f"{where}: {exc}") from None
-
 
 class HandFault(BackendError):
     """The hand's watchdog tripped: ``servo``, ``register`` and the SDK's text are in the message."""
@@ -221,76 +101,18 @@ class HandReading:
     stamp_s: float
 
 
-def usb_latency_timer_ms(port: str, sysfs: Path = Path("/sys/bus/usb-serial/devices")) -> int | None:
-    """The USB serial adapter's latency timer (ms) of ``port`` (symlinks resolved), or None when
-    the port is not a USB serial device (e.g. a pseudo-terminal)."""
-    tty = Path(os.path.realpath(port)).name
-    try:
-        return int((sysfs / tty / "latency_timer").read_text().strip())
-    except (OSError, ValueError):
-        return None
-
-
-def check_latency_timer(port: str, sysfs: Path = Path("/sys/bus/usb-serial/devices")) -> int | None:
-    """Warn when the latency timer of ``port`` is above 1 ms (FTDI default 16 ms); return it."""
-    value = usb_latency_timer_ms(port, sysfs)
-    if value is not None and value > 1:
-        tty = Path(os.path.realpath(port)).name
-        log.warning("LEAP Hand: %s has a USB latency timer of %d ms, so every reply waits up to %d ms; "
-                    "set it to 1 ms: echo 1 | sudo tee %s (or a udev rule, see docs/hardware.md)",
-                    port, value, value, sysfs / tty / "latency_timer")
-    return value
-
-
-def _import_sdk() -> Any:
-    try:
-        import dynamixel_sdk
-    except ImportError:
-        raise BackendError("the LEAP Hand driver needs dynamixel-sdk: "
-                           "pip install 'dlo-routing[hardware]'") from None
-    return dynamixel_sdk
-
-
-def _port_with_timeout(sdk: Any, port_name: str, latency_ms: float, fixed_ms: float | None) -> Any:
-    """A PortHandler whose reply timeout follows the real latency timer (the SDK assumes 16 ms)."""
-
-    class _Port(sdk.PortHandler):
-        #: Sum of the Return Delay Times of the replies the next request waits for, ms.
-        reply_delay_ms = 0.0
-        #: Fixed reply timeout, ms (None: from the packet's length and the latency timer).
-        timeout_ms = fixed_ms
-
-        def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 - SDK name
-            self.packet_start_time = self.getCurrentTime()
-            if self.timeout_ms is not None:
-                self.packet_timeout = self.timeout_ms + self.reply_delay_ms
-            else:
-                self.packet_timeout = (self.tx_time_per_byte * packet_length + self.reply_delay_ms
-                                       + 2.0 * latency_ms + 2.0)
-
-        def readPort(self, length: int) -> bytes:  # noqa: N802 - SDK name
-            # wait (at most 1 ms, never past the packet timeout) for bytes instead of spinning:
-            # the SDK polls a non-blocking port in a loop, which takes a whole CPU core
-            remaining_s = (self.packet_timeout - self.getTimeSinceStart()) * 1e-3
-            if remaining_s > 0 and self.ser.in_waiting == 0:
-                select.select([self.ser.fileno()], [], [], min(remaining_s, 1e-3))
-            return self.ser.read(length)
-
-    return _Port(port_name)
-
-
 class LeapHandDriver:
     """The LEAP Hand in current-based position mode; one bus exchange per control cycle."""
 
     def __init__(self, settings: LeapHandSettings, sdk: Any | None = None, clock: Any = time.monotonic):
-        self._sdk = sdk if sdk is not None else _import_sdk()
+        self._sdk = sdk if sdk is not None else import_sdk()
         self.settings = settings
         self._clock = clock
         self._ids = settings.all_ids
         self._active_idx = np.arange(len(settings.motor_ids))
         latency = check_latency_timer(settings.port)
         self.latency_timer_ms = latency
-        self._port = _port_with_timeout(self._sdk, settings.port, 1.0 if latency is None else latency,
+        self._port = port_with_timeout(self._sdk, settings.port, 1.0 if latency is None else latency,
                                         settings.reply_timeout_ms)
         self._packet = self._sdk.PacketHandler(2.0)
         self._goal_ticks = np.zeros(len(self._ids), dtype=np.int64)
@@ -343,7 +165,7 @@ class LeapHandDriver:
                 self._write(i, ADDR_POSITION_D_GAIN, d)
                 self._write(i, ADDR_GOAL_CURRENT, s.goal_current_ma)
             for k, i in enumerate(self._ids):
-                present = _signed(self._read(i, ADDR_PRESENT_POSITION, 4), 4)
+                present = to_signed(self._read(i, ADDR_PRESENT_POSITION, 4), 4)
                 self._write(i, ADDR_GOAL_POSITION, present)
                 self._goal_ticks[k] = present
             for i in self._ids:
@@ -687,73 +509,6 @@ def _ids_text(ids: list[int] | tuple[int, ...]) -> str:
     return ", ".join(runs)
 
 
-# --------------------------------------------------------------------------------------------
-# `routing hardware configure` (EEPROM) and `routing bench hand`
-# --------------------------------------------------------------------------------------------
-def configure_servos(settings: LeapHandSettings, sdk: Any | None = None, dry_run: bool = False
-                     ) -> list[dict[str, Any]]:
-    """Write the EEPROM registers of every servo: Return Delay Time (9) and Current Limit (38) when
-    set in ``settings``. Torque is switched off first (EEPROM is locked while it is on) and left off.
-    Returns one row per servo and register: {"servo", "register", "before", "after"}."""
-    sdk = sdk if sdk is not None else _import_sdk()
-    latency = check_latency_timer(settings.port)
-    # not time-critical, like the start-up: the start-up's generous reply timeout
-    port = _port_with_timeout(sdk, settings.port, 1.0 if latency is None else latency,
-                              max(settings.startup_reply_timeout_ms, settings.reply_timeout_ms or 0.0))
-    packet = sdk.PacketHandler(2.0)
-    try:
-        opened = port.openPort() and port.setBaudRate(settings.baudrate)
-    except Exception as exc:  # noqa: BLE001 - pyserial raises SerialException / OSError
-        raise BackendError(f"LEAP Hand: cannot open {settings.port}: {exc}") from None
-    if not opened:
-        raise BackendError(f"LEAP Hand: cannot open {settings.port} at {settings.baudrate} baud")
-    wanted: dict[int, int] = {}
-    if settings.return_delay_us is not None:
-        wanted[ADDR_RETURN_DELAY_TIME] = round(settings.return_delay_us / RETURN_DELAY_UNIT_US)
-    if settings.current_limit_ma is not None:
-        wanted[ADDR_CURRENT_LIMIT] = round(settings.current_limit_ma / DXL_CURRENT_UNIT_MA)
-    rows: list[dict[str, Any]] = []
-
-    def check(dxl_id: int, what: str, result: int, error: int) -> None:
-        if result != 0 or error & ~ERRBIT_ALERT:
-            text = packet.getTxRxResult(result) if result != 0 else packet.getRxPacketError(error)
-            raise BackendError(f"servo {dxl_id}: {what} failed: {text}")
-
-    def retried(fn: Any) -> Any:
-        def call(*args: Any) -> Any:
-            for _ in range(settings.retries + 1):
-                out = fn(*args)
-                result, error = out[-2:]
-                if result == 0 and not error & ~ERRBIT_ALERT:
-                    break
-            return out
-        return call
-
-    try:
-        for i in settings.all_ids:
-            torque_off = False
-            for addr, value in wanted.items():
-                size = REGISTERS[addr][1]
-                read = retried(packet.read1ByteTxRx if size == 1 else packet.read2ByteTxRx)
-                before, result, error = read(port, i, addr)
-                check(i, f"reading {register_name(addr)}", result, error)
-                if before != value and not dry_run:
-                    if not torque_off:
-                        result, error = retried(packet.write1ByteTxRx)(port, i, ADDR_TORQUE_ENABLE, 0)
-                        check(i, f"writing {register_name(ADDR_TORQUE_ENABLE)} = 0", result, error)
-                        torque_off = True
-                    write = retried(packet.write1ByteTxRx if size == 1 else packet.write2ByteTxRx)
-                    result, error = write(port, i, addr, value)
-                    check(i, f"writing {register_name(addr)} = {value}", result, error)
-                after, result, error = read(port, i, addr)
-                check(i, f"reading {register_name(addr)} back", result, error)
-                rows.append({"servo": i, "register": register_name(addr), "before": before,
-                             "after": after, "wanted": value})
-    finally:
-        port.closePort()
-    return rows
-
-
 def bench_loop(settings: LeapHandSettings, cycles: int = 900, rate_hz: float = 90.0,
                sdk: Any | None = None) -> dict[str, Any]:
     """Run ``cycles`` control cycles at ``rate_hz`` (hold the start pose) and time each cycle's
@@ -790,3 +545,21 @@ def bench_loop(settings: LeapHandSettings, cycles: int = 900, rate_hz: float = 9
             "cpu_median_ms": float(np.median(cpu or [np.nan])),
             "retries": driver.stats["retries"], "lost_replies": driver.stats["lost_replies"],
             "relax_problems": problems, "fault": fault}
+
+
+#: The driver's names and, re-exported, those of the bus (routing.hardware.dynamixel) and the
+#: configuration (routing.hardware.leap_hand_config): ``from routing.hardware.leap_hand import X``
+#: keeps working for every public name of the module before the split.
+__all__ = [
+    "ADDR_CURRENT_LIMIT", "ADDR_GOAL_CURRENT", "ADDR_GOAL_POSITION",
+    "ADDR_HARDWARE_ERROR_STATUS", "ADDR_OPERATING_MODE", "ADDR_POSITION_D_GAIN",
+    "ADDR_POSITION_I_GAIN", "ADDR_POSITION_P_GAIN", "ADDR_PRESENT_CURRENT",
+    "ADDR_PRESENT_POSITION", "ADDR_PRESENT_VELOCITY", "ADDR_RETURN_DELAY_TIME",
+    "ADDR_TORQUE_ENABLE", "DXL_CURRENT_UNIT_MA", "DXL_RPM_UNIT", "DXL_TICKS_PER_REV",
+    "EEPROM_END", "ERRBIT_ALERT", "HAND_SAFE_POLICIES", "HARDWARE_ERROR_BITS", "HandFault",
+    "HandReading", "HandSafePolicy", "LEAP_SERVO_IDS", "LeapHandDriver", "LeapHandSettings",
+    "MODE_CURRENT_BASED_POSITION", "REGISTERS", "RETURN_DELAY_UNIT_US", "STATE_READ_LENGTH",
+    "TWO_PI", "bench_loop", "check_latency_timer", "configure_servos", "hardware_error_text",
+    "import_sdk", "port_with_timeout", "rad_to_ticks", "register_name", "ticks_to_rad",
+    "to_signed", "usb_latency_timer_ms",
+]
