@@ -414,7 +414,6 @@ def episode_tasks(tree: str | Path, seeds: Sequence[int], out: Path, **kwargs: A
 # ---------------------------------------------------------------------------- the tree sweep
 
 
-
 class Progress:
     """tqdm progress bar with ETA and the running success rate (silent without a tty
     when ``quiet``)."""

@@ -29,7 +29,6 @@ def wilson95(successes: int, n: int) -> tuple[float, float]:
     return low, high
 
 
-
 def json_default(obj: Any) -> Any:
     """``json.dumps(default=...)`` of the result files: arrays as lists, paths as text, the rest
     as its repr."""
@@ -38,7 +37,6 @@ def json_default(obj: Any) -> Any:
     if isinstance(obj, Path):
         return str(obj)
     return repr(obj)
-
 
 
 def failed_node(result: dict[str, Any]) -> str | None:

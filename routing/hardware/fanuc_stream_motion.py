@@ -40,7 +40,6 @@ import collections
 import logging
 import math
 import socket
-import struct
 import sys
 import threading
 import time
@@ -51,136 +50,53 @@ from typing import Any
 import numpy as np
 
 from routing.errors import BackendError, ConfigError, choices
+from routing.hardware.jerk_limited import AxisLimits, JerkLimitedFollower
+from routing.hardware.stream_motion_options import OPTION_DOC, float_list, float_option, int_option
+from routing.hardware.stream_motion_packets import (
+    COMMAND_FMT,
+    COMMAND_UNUSED,
+    CONTACT_STOP_ESCP,
+    CONTACT_STOP_NAMES,
+    CONTACT_STOP_STOP,
+    IO_BYTES,
+    MAX_AXES,
+    N_ARM_AXES,
+    PACKET_COMMAND,
+    PACKET_START,
+    PACKET_STOP,
+    PACKET_THRESHOLD,
+    ROBOT_E_STOPPED,
+    ROBOT_IN_ERROR,
+    ROBOT_TP_ENABLED,
+    START_STOP_FMT,
+    STATUS_COMMAND_RECEIVED,
+    STATUS_FORCE_FMT,
+    STATUS_FORCE_SIZE,
+    STATUS_HEAD_FMT,
+    STATUS_IN_MOTION,
+    STATUS_READY,
+    STATUS_SYSRDY,
+    STATUS_V3_SIZE,
+    STREAM_MOTION_PORT,
+    THRESHOLD_ACCELERATION,
+    THRESHOLD_ENTRIES,
+    THRESHOLD_JERK,
+    THRESHOLD_NAMES,
+    THRESHOLD_REPLY_FMT,
+    THRESHOLD_REQUEST_FMT,
+    THRESHOLD_VELOCITY,
+    THRESHOLD_VERSION,
+    StatusPacket,
+    ThresholdReply,
+    pack_command,
+    pack_start,
+    pack_stop,
+    pack_threshold_request,
+    unpack_status,
+    unpack_threshold_reply,
+)
 
 log = logging.getLogger(__name__)
-
-STREAM_MOTION_PORT = 60015
-N_ARM_AXES = 6
-MAX_AXES = 9
-
-# Packet types (external device -> controller unless noted).
-PACKET_STOP = 2
-PACKET_THRESHOLD = 3          # request; the controller's answer has the same type
-PACKET_START = 200
-PACKET_COMMAND = 201
-THRESHOLD_VERSION = 1         # version number of the threshold request
-THRESHOLD_VELOCITY, THRESHOLD_ACCELERATION, THRESHOLD_JERK = 0, 1, 2
-THRESHOLD_NAMES = {THRESHOLD_VELOCITY: "velocity", THRESHOLD_ACCELERATION: "acceleration",
-                   THRESHOLD_JERK: "jerk"}
-THRESHOLD_ENTRIES = 20        # limit table: 20 speed bands (5 % .. 100 % of the max speed)
-COMMAND_UNUSED = 0xFFFF
-IO_BYTES = 256
-
-# Status byte bits (controller -> external device).
-STATUS_READY = 0x01           # ready for command packets (the Stream Motion TP program runs)
-STATUS_COMMAND_RECEIVED = 0x02
-STATUS_SYSRDY = 0x04
-STATUS_IN_MOTION = 0x08
-# robot_status byte bits.
-ROBOT_IN_ERROR = 0x01
-ROBOT_TP_ENABLED = 0x02
-ROBOT_E_STOPPED = 0x04
-CONTACT_STOP_NAMES = {0: "none", 1: "SAFE", 2: "STOP", 3: "DSBL", 4: "ESCP"}
-CONTACT_STOP_STOP, CONTACT_STOP_ESCP = 2, 4
-
-# Big-endian struct layouts.
-START_STOP_FMT = struct.Struct(">II")                       # type, version: 8 bytes
-THRESHOLD_REQUEST_FMT = struct.Struct(">IIII")              # type, version, axis, kind: 16
-THRESHOLD_REPLY_FMT = struct.Struct(">IIIIII20f20f")        # + max cart speed, interval: 184
-COMMAND_FMT = struct.Struct(f">IIIBBH9d{IO_BYTES}s")        # 344 bytes
-STATUS_HEAD_FMT = struct.Struct(">IIIBBBBI9f9f9ff")         # 132 bytes, both versions
-STATUS_FORCE_FMT = struct.Struct(">6fI")                    # 28 bytes, newer version only
-STATUS_V3_SIZE = STATUS_HEAD_FMT.size + IO_BYTES            # 388: no force data
-STATUS_FORCE_SIZE = STATUS_HEAD_FMT.size + STATUS_FORCE_FMT.size + IO_BYTES  # 416
-
-
-# --------------------------------------------------------------------------------------------
-# Packets
-# --------------------------------------------------------------------------------------------
-def pack_start(version: int) -> bytes:
-    """Start packet (type 200): the controller starts sending status packets."""
-    return START_STOP_FMT.pack(PACKET_START, version)
-
-
-def pack_stop(version: int) -> bytes:
-    """Stop packet (type 2): the controller stops the stream."""
-    return START_STOP_FMT.pack(PACKET_STOP, version)
-
-
-def pack_threshold_request(axis: int, kind: int) -> bytes:
-    """Threshold request (type 3) for ``axis`` 1..9 and ``kind`` 0 velocity, 1 acc, 2 jerk."""
-    if not 1 <= axis <= MAX_AXES or kind not in THRESHOLD_NAMES:
-        raise ValueError(f"threshold request: axis {axis} (1..9), kind {kind} (0, 1, 2)")
-    return THRESHOLD_REQUEST_FMT.pack(PACKET_THRESHOLD, THRESHOLD_VERSION, axis, kind)
-
-
-def pack_command(version: int, sequence_no: int, joints_deg: np.ndarray, last: bool) -> bytes:
-    """Command packet (type 201): joint angles (deg, controller convention) for one period."""
-    q = np.zeros(MAX_AXES)
-    q[:len(joints_deg)] = joints_deg
-    return COMMAND_FMT.pack(PACKET_COMMAND, version, sequence_no & 0xFFFFFFFF, int(bool(last)),
-                            1, COMMAND_UNUSED, *q.tolist(), bytes(IO_BYTES))
-
-
-@dataclass(frozen=True)
-class ThresholdReply:
-    """The controller's limit table for one axis and one quantity (deg/s, deg/s^2, deg/s^3)."""
-
-    axis: int
-    kind: int
-    max_cartesian_speed: int
-    interval: int
-    no_payload: tuple[float, ...]
-    full_payload: tuple[float, ...]
-
-    def conservative(self) -> float:
-        """The smallest entry of the table (any speed band, any payload)."""
-        return float(min(min(self.no_payload), min(self.full_payload)))
-
-
-def unpack_threshold_reply(data: bytes) -> ThresholdReply:
-    if len(data) != THRESHOLD_REPLY_FMT.size:
-        raise ValueError(f"threshold reply of {len(data)} bytes, expected {THRESHOLD_REPLY_FMT.size}")
-    v = THRESHOLD_REPLY_FMT.unpack(data)
-    return ThresholdReply(axis=v[2], kind=v[3], max_cartesian_speed=v[4], interval=v[5],
-                          no_payload=tuple(v[6:26]), full_payload=tuple(v[26:46]))
-
-
-@dataclass(frozen=True)
-class StatusPacket:
-    """One status packet of the controller (angles in deg, controller convention)."""
-
-    packet_type: int
-    version: int
-    sequence_no: int
-    status: int
-    robot_status: int
-    contact_stop: int
-    time_stamp_ms: int
-    position: np.ndarray        # (9,) Cartesian position of the flange (mm, deg)
-    joints_deg: np.ndarray      # (9,)
-    current: np.ndarray         # (9,) motor currents (A)
-    safety_scale: float
-    force: np.ndarray | None    # (6,) Fx Fy Fz (N) Mx My Mz (N m); None in the older version
-    force_sensor_type: int | None
-
-
-def unpack_status(data: bytes) -> StatusPacket:
-    """Decode a status packet of either version (388 bytes without force data, 416 with)."""
-    if len(data) not in (STATUS_V3_SIZE, STATUS_FORCE_SIZE):
-        raise ValueError(f"status packet of {len(data)} bytes, expected {STATUS_V3_SIZE} "
-                         f"(without force data) or {STATUS_FORCE_SIZE} (with force data)")
-    h = STATUS_HEAD_FMT.unpack_from(data, 0)
-    force = fs_type = None
-    if len(data) == STATUS_FORCE_SIZE:
-        f = STATUS_FORCE_FMT.unpack_from(data, STATUS_HEAD_FMT.size)
-        force, fs_type = np.array(f[:6]), int(f[6])
-    return StatusPacket(packet_type=h[0], version=h[1], sequence_no=h[2], status=h[3],
-                        robot_status=h[4], contact_stop=h[5], time_stamp_ms=h[7],
-                        position=np.array(h[8:17]), joints_deg=np.array(h[17:26]),
-                        current=np.array(h[26:35]), safety_scale=float(h[35]),
-                        force=force, force_sensor_type=fs_type)
-
 
 # --------------------------------------------------------------------------------------------
 # Joint convention
@@ -215,84 +131,6 @@ class JointConvention:
 
 
 # --------------------------------------------------------------------------------------------
-# Jerk-limited follower
-# --------------------------------------------------------------------------------------------
-@dataclass
-class AxisLimits:
-    """Per-axis limits used by the follower (deg/s, deg/s^2, deg/s^3)."""
-
-    velocity: np.ndarray
-    acceleration: np.ndarray
-    jerk: np.ndarray
-
-    def scaled(self, fraction: float) -> AxisLimits:
-        return AxisLimits(self.velocity * fraction, self.acceleration * fraction,
-                          self.jerk * fraction)
-
-
-class JerkLimitedFollower:
-    """Follows a reference with bounded velocity, acceleration and jerk (per axis, deg units).
-
-    Two stages, each with a bound that holds exactly for the finite differences of the
-    positions sent (which is what the controller checks):
-
-    1. an acceleration-limited tracker (state ``q``, ``v``): each period it picks the velocity
-       that reaches the reference as fast as possible while it can still brake at
-       ``a_max_eff`` (the exact discrete-time braking curve; dead-beat near the target, so no
-       chattering), clipped to ``|v| <= v_max`` and ``|dv/dt| <= a_max_eff``;
-    2. a moving average of its positions over ``n`` periods. Averaging keeps the velocity and
-       acceleration bounds and makes the jerk ``(a[k] - a[k-n]) / (n dt)``, at most
-       ``2 a_max_eff / (n dt) <= j_max``. ``n`` is common to all axes (same delay, so the path
-       shape is kept): ``a_max_eff = min(a_max, j_max window_s / 2)``,
-       ``n = ceil(max(2 a_max_eff / (j_max dt)))``.
-
-    The tracker lands on the reference one period ahead (the command is where the arm must be
-    at the next period); the average lags by ``(n - 1) / 2`` periods: on a ramp the positions
-    sent lag the reference by ``delay_s = (n - 3) dt / 2``.
-    """
-
-    def __init__(self, p0: np.ndarray, limits: AxisLimits, dt: float, window_s: float = 0.064):
-        self.lim = limits
-        self.dt = float(dt)
-        jmax = np.asarray(limits.jerk, float)
-        self.a_max_eff = np.minimum(limits.acceleration, jmax * window_s / 2.0)
-        ratio = np.max(2.0 * self.a_max_eff / (jmax * self.dt))
-        self.n = max(1, int(math.ceil(ratio - 1e-9)))
-        self.q = np.array(p0, dtype=float)
-        self.v = np.zeros_like(self.q)
-        self._window: collections.deque[np.ndarray] = collections.deque(
-            [self.q.copy()] * self.n, maxlen=self.n)
-        self.p = self.q.copy()
-
-    @property
-    def delay_s(self) -> float:
-        return (self.n - 3) * self.dt / 2.0
-
-    def step(self, ref_p: np.ndarray | None, ref_v: np.ndarray | None = None) -> np.ndarray:
-        """One period; returns the position to send. ``ref_p None`` brakes to a stop."""
-        dt, vmax, amax = self.dt, self.lim.velocity, self.a_max_eff
-        if ref_p is None:
-            v_des = np.zeros_like(self.v)
-        else:
-            v_ref = np.zeros_like(self.v) if ref_v is None else np.clip(ref_v, -vmax, vmax)
-            e = np.asarray(ref_p, float) - self.q
-            x = 0.5 * amax * dt
-            brake = np.sqrt(x * x + 2.0 * amax * np.abs(e)) - x
-            v_des = v_ref + np.sign(e) * np.minimum(np.abs(e) / dt, brake)
-        a = np.clip((v_des - self.v) / dt, -amax, amax)
-        self.v = np.clip(self.v + a * dt, -vmax, vmax)
-        self.q = self.q + self.v * dt
-        self._window.append(self.q.copy())
-        self.p = np.mean(np.array(self._window), axis=0)
-        return self.p.copy()
-
-    def at_rest(self, tol: float = 1e-9) -> bool:
-        """Tracker stopped and the averaging window flat: the positions sent no longer change."""
-        w = np.array(self._window)
-        return bool(np.all(np.abs(self.v) < tol) and np.all(np.ptp(w, axis=0) < tol))
-
-
-# --------------------------------------------------------------------------------------------
 # The driver
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -318,40 +156,9 @@ class StreamMotionFault(Exception):
     """Internal: the stream must end; ``args[0]`` is the reason."""
 
 
-_OPTION_DOC = {
-    "host": "controller IP address (required)",
-    "port": f"controller UDP port (default {STREAM_MOTION_PORT})",
-    "local_port": "local UDP port (0 = any)",
-    "protocol_version": "version number in start/command/stop packets (default 3)",
-    "period_ms": "controller period in ms: 8 or 4 (checked against its time stamps)",
-    "joint_signs": "6 values +1/-1: controller sign of each model joint",
-    "zero_offsets_deg": "6 values: controller angle (deg) at model angle 0",
-    "j23_coupling": "J2/J3 interaction factor: 0 (J3 relative to J2) or 1 (J3 to horizontal)",
-    "limit_fraction": "fraction (0, 1] of the controller's limits the follower uses",
-    "max_speed_deg_s": "cap on each joint's speed (deg/s), a number or 6 numbers",
-    "max_missed_status": "consecutive missed/late status packets tolerated",
-    "late_factor": "a status arriving later than late_factor * period counts as late",
-    "connect_timeout_s": "timeout of each threshold request and of the start (s)",
-    "safety_scale_unscaled": "safety_scale value meaning 'not scaled' (default: value at start)",
-    "target_rate_hz": "rate of the backend's joint targets (default 90)",
-    "stop_timeout_s": "longest smooth stop before the stream is cut (s)",
-}
-
-
-def _float_list(name: str, value: Any, n: int) -> tuple[float, ...]:
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        value = [value] * n
-    try:
-        out = tuple(float(x) for x in value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"arm.options.{name}: expected {n} numbers, got {value!r}") from None
-    if len(out) != n or not all(math.isfinite(x) for x in out):
-        raise ConfigError(f"arm.options.{name}: expected {n} finite numbers, got {value!r}")
-    return out
-
-
 class FanucStreamMotionArm:
-    """ArmDriver for FANUC Stream Motion (J519). Keyword options: see ``_OPTION_DOC``.
+    """ArmDriver for FANUC Stream Motion (J519). Keyword options: see
+    :data:`routing.hardware.stream_motion_options.OPTION_DOC`.
 
     ``read()`` -> (q rad, dq rad/s) measured, model convention; ``write(q_rad)`` sets the
     target the sender thread interpolates to; ``stop()`` brakes smoothly and ends the stream;
@@ -359,41 +166,41 @@ class FanucStreamMotionArm:
     """
 
     def __init__(self, **options: Any):
-        unknown = set(options) - set(_OPTION_DOC)
+        unknown = set(options) - set(OPTION_DOC)
         if unknown:
             raise ConfigError(f"arm.options: unknown key(s) {sorted(unknown)}; "
-                              f"{choices(_OPTION_DOC)}")
+                              f"{choices(OPTION_DOC)}")
         if "host" not in options:
             raise ConfigError("arm.options.host: the controller's IP address is required")
         o = options
         self.host = str(o["host"])
-        self.port = self._int(o, "port", STREAM_MOTION_PORT, 1, 65535)
-        self.local_port = self._int(o, "local_port", 0, 0, 65535)
-        self.version = self._int(o, "protocol_version", 3, 1, 255)
-        self.period_ms = self._int(o, "period_ms", 8, 1, 100)
+        self.port = int_option(o, "port", STREAM_MOTION_PORT, 1, 65535)
+        self.local_port = int_option(o, "local_port", 0, 0, 65535)
+        self.version = int_option(o, "protocol_version", 3, 1, 255)
+        self.period_ms = int_option(o, "period_ms", 8, 1, 100)
         if self.period_ms not in (4, 8):
             raise ConfigError(f"arm.options.period_ms: 4 or 8, got {self.period_ms}")
-        signs = _float_list("joint_signs", o.get("joint_signs", 1.0), N_ARM_AXES)
+        signs = float_list("joint_signs", o.get("joint_signs", 1.0), N_ARM_AXES)
         if any(s not in (1.0, -1.0) for s in signs):
             raise ConfigError(f"arm.options.joint_signs: each must be 1 or -1, got {list(signs)}")
         self.convention = JointConvention(
             signs=signs,
-            zero_offsets_deg=_float_list("zero_offsets_deg", o.get("zero_offsets_deg", 0.0),
+            zero_offsets_deg=float_list("zero_offsets_deg", o.get("zero_offsets_deg", 0.0),
                                          N_ARM_AXES),
-            j23_coupling=self._float(o, "j23_coupling", 0.0, -1.0, 1.0))
-        self.limit_fraction = self._float(o, "limit_fraction", 0.8, 1e-3, 1.0)
-        self.max_speed_deg_s = np.array(_float_list("max_speed_deg_s",
+            j23_coupling=float_option(o, "j23_coupling", 0.0, -1.0, 1.0))
+        self.limit_fraction = float_option(o, "limit_fraction", 0.8, 1e-3, 1.0)
+        self.max_speed_deg_s = np.array(float_list("max_speed_deg_s",
                                                     o.get("max_speed_deg_s", 30.0), N_ARM_AXES))
         if np.any(self.max_speed_deg_s <= 0):
             raise ConfigError("arm.options.max_speed_deg_s: must be > 0")
-        self.max_missed = self._int(o, "max_missed_status", 2, 0, 1000)
-        self.late_factor = self._float(o, "late_factor", 1.5, 1.0, 100.0)
-        self.connect_timeout_s = self._float(o, "connect_timeout_s", 1.0, 1e-3, 60.0)
+        self.max_missed = int_option(o, "max_missed_status", 2, 0, 1000)
+        self.late_factor = float_option(o, "late_factor", 1.5, 1.0, 100.0)
+        self.connect_timeout_s = float_option(o, "connect_timeout_s", 1.0, 1e-3, 60.0)
         scale = o.get("safety_scale_unscaled")
-        self.safety_scale_unscaled = None if scale is None else self._float(
+        self.safety_scale_unscaled = None if scale is None else float_option(
             o, "safety_scale_unscaled", 0.0, -1e9, 1e9)
-        self.target_period_s = 1.0 / self._float(o, "target_rate_hz", 90.0, 1.0, 1000.0)
-        self.stop_timeout_s = self._float(o, "stop_timeout_s", 2.0, 0.01, 60.0)
+        self.target_period_s = 1.0 / float_option(o, "target_rate_hz", 90.0, 1.0, 1000.0)
+        self.stop_timeout_s = float_option(o, "stop_timeout_s", 2.0, 0.01, 60.0)
         self.period_s = self.period_ms / 1000.0
 
         self._lock = threading.Lock()
@@ -435,21 +242,6 @@ class FanucStreamMotionArm:
         ref = weakref.ref(self)
         self._atexit = lambda: (arm := ref()) is not None and arm.close()
         atexit.register(self._atexit)
-
-    # ---- options
-    @staticmethod
-    def _int(o: dict, name: str, default: int, lo: int, hi: int) -> int:
-        v = o.get(name, default)
-        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-            raise ConfigError(f"arm.options.{name}: expected an integer in [{lo}, {hi}], got {v!r}")
-        return v
-
-    @staticmethod
-    def _float(o: dict, name: str, default: float, lo: float, hi: float) -> float:
-        v = o.get(name, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
-            raise ConfigError(f"arm.options.{name}: expected a number in [{lo}, {hi}], got {v!r}")
-        return float(v)
 
     # ---- start-up
     def _recv(self, timeout_s: float) -> bytes | None:
@@ -789,9 +581,18 @@ class FanucStreamMotionArm:
         self._sock.close()
 
 
+#: The driver's names and, re-exported, the packets' (routing.hardware.stream_motion_packets)
+#: and the follower's (routing.hardware.jerk_limited).
 __all__ = [
-    "STREAM_MOTION_PORT", "ArmStatus", "AxisLimits", "FanucStreamMotionArm",
-    "JerkLimitedFollower", "JointConvention", "StatusPacket", "ThresholdReply", "pack_command",
-    "pack_start", "pack_stop", "pack_threshold_request", "unpack_status",
+    "ArmStatus", "AxisLimits", "COMMAND_FMT", "COMMAND_UNUSED", "CONTACT_STOP_ESCP",
+    "CONTACT_STOP_NAMES", "CONTACT_STOP_STOP", "FanucStreamMotionArm", "IO_BYTES",
+    "JerkLimitedFollower", "JointConvention", "MAX_AXES", "N_ARM_AXES", "PACKET_COMMAND",
+    "PACKET_START", "PACKET_STOP", "PACKET_THRESHOLD", "ROBOT_E_STOPPED", "ROBOT_IN_ERROR",
+    "ROBOT_TP_ENABLED", "START_STOP_FMT", "STATUS_COMMAND_RECEIVED", "STATUS_FORCE_FMT",
+    "STATUS_FORCE_SIZE", "STATUS_HEAD_FMT", "STATUS_IN_MOTION", "STATUS_READY", "STATUS_SYSRDY",
+    "STATUS_V3_SIZE", "STREAM_MOTION_PORT", "StatusPacket", "THRESHOLD_ACCELERATION",
+    "THRESHOLD_ENTRIES", "THRESHOLD_JERK", "THRESHOLD_NAMES", "THRESHOLD_REPLY_FMT",
+    "THRESHOLD_REQUEST_FMT", "THRESHOLD_VELOCITY", "THRESHOLD_VERSION", "ThresholdReply",
+    "pack_command", "pack_start", "pack_stop", "pack_threshold_request", "unpack_status",
     "unpack_threshold_reply",
 ]
