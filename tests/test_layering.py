@@ -9,12 +9,17 @@
 - ``skills`` imports neither ``sim``, the hardware package, the application layer nor
   ``mujoco``, and only the allowed layers; it never sees ground truth.
 - No import cycles among the project's modules (``routing``, ``skills``, ``sim``).
+- No module of ``routing``, ``skills`` or ``sim`` has more than 500 lines of code (blank,
+  comment-only and docstring lines not counted), except the allow-listed generated or data
+  files.
 """
 
 from __future__ import annotations
 
 import ast
+import io
 import re
+import tokenize
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,6 +43,12 @@ SKILLS_ALLOWED = ("routing.backend", "routing.robot_description", "routing.ik", 
                   "skills", "numpy", "scipy", "py_trees", "__future__", "dataclasses", "typing",
                   "weakref", "math", "collections")
 GROUND_TRUTH = ("GroundTruth", "ground_truth")
+
+#: Most lines of code a module may have (docs/architecture.md, "Sizes").
+MAX_CODE_LINES = 500
+#: Modules allowed to be longer: only generated or data files, each with the reason. Empty:
+#: every module of the project is hand-written code today.
+CODE_LINES_ALLOWED: dict[str, str] = {}
 
 #: A string that names a module of the project: "sim.backend", "routing.app:compose".
 _MODULE_STRING = re.compile(r"(?:routing|sim|skills|mujoco)(?:\.[A-Za-z_]\w*)*(?::[A-Za-z_]\w*)?")
@@ -140,6 +151,40 @@ def references_of_import(name: str, package: str, node: ast.Import | ast.ImportF
         Ref(name, f"{module}.{a.name}", node.lineno, "import-name") for a in node.names]
 
 
+def code_lines(text: str) -> int:
+    """Lines of ``text`` (Python source) that hold code: blank lines, comment-only lines and the
+    lines of docstrings (module, class, function) do not count; every line of another
+    multi-line string or statement does."""
+    tree = ast.parse(text)
+    docstring_lines: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) \
+                and node.body and isinstance(node.body[0], ast.Expr) \
+                and isinstance(node.body[0].value, ast.Constant) \
+                and isinstance(node.body[0].value.value, str):
+            doc = node.body[0]
+            docstring_lines.update(range(doc.lineno, (doc.end_lineno or doc.lineno) + 1))
+    lines: set[int] = set()
+    skip = (tokenize.COMMENT, tokenize.NL, tokenize.NEWLINE, tokenize.INDENT, tokenize.DEDENT,
+            tokenize.ENDMARKER)
+    for tok in tokenize.generate_tokens(io.StringIO(text).readline):
+        if tok.type not in skip:
+            lines.update(range(tok.start[0], tok.end[0] + 1))
+    return len(lines - docstring_lines)
+
+
+def oversized_modules(mods: dict[str, Path], limit: int = MAX_CODE_LINES,
+                      allowed: dict[str, str] | None = None) -> list[str]:
+    """"module: N lines of code (limit L)" for every module over ``limit`` not in ``allowed``."""
+    allowed = CODE_LINES_ALLOWED if allowed is None else allowed
+    out = []
+    for name, path in sorted(mods.items()):
+        n = code_lines(path.read_text(encoding="utf-8"))
+        if n > limit and name not in allowed:
+            out.append(f"{name}: {n} lines of code (limit {limit})")
+    return out
+
+
 def layer(name: str) -> str:
     """ "app", "hardware", "core" (the rest of routing), "skills" or "sim"."""
     if _under(name, APP):
@@ -229,6 +274,15 @@ def test_no_import_cycles_among_project_modules():
     assert import_cycles(import_graph(project_modules())) == []
 
 
+def test_no_module_is_over_500_lines_of_code():
+    assert oversized_modules(project_modules()) == []
+    # an allow-list entry must name a module that exists and is still over the limit
+    mods = project_modules()
+    for name, reason in CODE_LINES_ALLOWED.items():
+        assert name in mods and reason, name
+        assert code_lines(mods[name].read_text(encoding="utf-8")) > MAX_CODE_LINES, name
+
+
 def test_skills_import_only_the_allowed_layers_and_never_ground_truth():
     mods = {m: p for m, p in project_modules().items() if layer(m) == "skills"}
     for name, path in mods.items():
@@ -298,3 +352,15 @@ def test_the_checker_finds_an_import_cycle_also_through_a_function_level_import(
     })
     assert import_cycles(import_graph(mods)) == [
         ["routing.a", "routing.b", "routing.c"], ["sim.gelsight", "sim.gelsight_record"]]
+
+
+def test_the_size_checker_counts_code_only_and_fails_over_the_limit(tmp_path):
+    text = ('"""Module docstring,\n\ntwo paragraphs."""\n\n# a comment\n'
+            'X = """a multi-line\nstring: code"""\n\n\n'
+            'def f(a,\n      b):  # comment after code\n'
+            '    """Docstring."""\n    return a + b\n')
+    assert code_lines(text) == 2 + 2 + 1  # X (2 lines), def (2 lines), return
+    body = "".join(f"V{i} = {i}  # {i}\n\n" for i in range(6))
+    mods = _fake_project(tmp_path, {"routing/small.py": body, "sim/big.py": body + "W = 1\n"})
+    assert oversized_modules(mods, limit=6) == ["sim.big: 7 lines of code (limit 6)"]
+    assert oversized_modules(mods, limit=6, allowed={"sim.big": "generated"}) == []
