@@ -77,10 +77,11 @@ def group_by_factors(rows: list[tuple[dict[str, Any], bool]]) -> dict[str, dict[
     for name in names:
         vals = [(f.get(name), ok) for f, ok in rows if name in f]
         nums = [_magnitude(v) for v, _ in vals]
-        if all(x is not None for x in nums):
-            edges = _bins([x for x in nums if x is not None])
+        xs = [x for x in nums if x is not None]
+        if len(xs) == len(nums):
+            edges = _bins(xs)
             norm = "|" if any(isinstance(v, list) for v, _ in vals) else ""
-            for (_v, ok), x in zip(vals, nums, strict=True):
+            for (_v, ok), x in zip(vals, xs, strict=True):
                 i = next((j for j, (a, b) in enumerate(edges) if x <= b + 1e-12), len(edges) - 1)
                 a, b = edges[i]
                 label = f"{name}={norm}{a:.3g}..{b:.3g}{norm}" if b > a else f"{name}={a:.3g}"

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from routing.errors import BackendError
 from routing.hand_servo import DXL_TICKS_PER_REV
@@ -76,13 +77,13 @@ def hardware_error_text(status: int) -> str:
     return ", ".join(names) if names else "no bit named"
 
 
-def rad_to_ticks(q_rad: np.ndarray) -> np.ndarray:
+def rad_to_ticks(q_rad: ArrayLike) -> np.ndarray:
     """URDF joint angle (rad) -> Dynamixel position ticks (the LEAP Hand's zero is at pi)."""
     return np.round((np.asarray(q_rad, dtype=float) + np.pi) * DXL_TICKS_PER_REV / TWO_PI
                     ).astype(np.int64)
 
 
-def ticks_to_rad(ticks: np.ndarray) -> np.ndarray:
+def ticks_to_rad(ticks: ArrayLike) -> np.ndarray:
     """Dynamixel position ticks -> URDF joint angle (rad)."""
     return np.asarray(ticks, dtype=float) * TWO_PI / DXL_TICKS_PER_REV - np.pi
 

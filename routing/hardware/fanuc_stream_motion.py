@@ -240,7 +240,13 @@ class FanucStreamMotionArm:
         # a process that exits without close() (a crash after the backend was built) still
         # stops the arm smoothly and sends the stop packet
         ref = weakref.ref(self)
-        self._atexit = lambda: (arm := ref()) is not None and arm.close()
+
+        def close_at_exit() -> None:
+            arm = ref()
+            if arm is not None:
+                arm.close()
+
+        self._atexit = close_at_exit
         atexit.register(self._atexit)
 
     # ---- start-up
@@ -476,7 +482,7 @@ class FanucStreamMotionArm:
             self._stream_ended.set()
 
     def _check_period(self, stamps: list[int], st: StatusPacket) -> None:
-        deltas = np.diff(np.array(stamps, dtype=np.int64)) % (1 << 32)
+        deltas = np.mod(np.diff(np.array(stamps, dtype=np.int64)), 1 << 32)
         if np.all(deltas == 0):
             return  # the controller fills no time stamp: lateness by arrival only
         typical = float(np.percentile(deltas, 25))  # a late packet only makes deltas longer

@@ -466,7 +466,7 @@ class LeapHandDriver:
                 break
             problems = dict(missing)
             if not got:  # nobody answered: the bus is gone, more tries only cost time
-                pending = dict(problems)
+                pending = {i: wanted[i] for i in problems}
                 break
             for i, (data, _err) in got.items():
                 value = int.from_bytes(data, "little", signed=size == 4)

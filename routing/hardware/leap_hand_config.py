@@ -115,8 +115,9 @@ class LeapHandSettings:
         if bad:
             raise ConfigError(f"{where}: unknown hand key(s) {sorted(bad)}; "
                               f"valid: {', '.join(sorted(known))}")
+        values: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
         try:
-            return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+            return cls(**values)
         except ConfigError as exc:
             raise ConfigError(f"{where}: {exc}") from None
 
