@@ -8,14 +8,7 @@ Pure pinocchio + numpy/scipy; never imports MuJoCo or ``sim``.
     res.q_rad, res.weighted_error, res.iterations, res.status, res.converged
 """
 
-from routing.ik.model import (
-    KinematicState,
-    PointTerm,
-    RobotKinematics,
-    RotationErrorTerm,
-    default_model_path,
-    fk,
-)
+from routing.ik.model import KinematicState, RobotKinematics, default_model_path, fk
 from routing.ik.objectives import (
     AffineTerms,
     FramePoseInFrame,
@@ -27,6 +20,7 @@ from routing.ik.objectives import (
     TipPoseInWorld,
 )
 from routing.ik.solvers import METHODS, IKResult, Problem, solve, solve_dls, solve_fast, solve_sqp
+from routing.ik.terms import PointTerm, RotationErrorTerm
 
 __all__ = [
     "METHODS",

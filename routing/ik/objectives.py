@@ -8,8 +8,14 @@ where the position is that of an optional point fixed in the frame (``point_*``,
 frame's coordinates) and the rotation is that of the frame itself. The cost of one objective
 is ``0.5 * e.T @ diag(weight) @ e``; the solvers minimise the sum over a list of objectives.
 
+Each built-in objective states its error once, as :class:`AffineTerms` of kinematic terms
+(:mod:`routing.ik.terms`): :meth:`Objective.evaluate` computes the error and Jacobian from
+those terms' definitions, and the solvers evaluate the same terms batched
+(:class:`routing.ik.terms.TermBatch`, an accelerator of the same definitions).
+
 To add an objective, subclass :class:`Objective`: declare the frames it reads, its
-dimension and weight, and implement :meth:`Objective.evaluate`. The solvers need nothing else.
+dimension and weight, and either describe its error by :meth:`Objective.affine_terms` or
+implement :meth:`Objective.evaluate`. The solvers need nothing else.
 
 Frames: W = model world; H = the hand frame ``palm_lower``. Jacobians are derivatives of the
 error with respect to the model's joint vector (pinocchio order, see ``RobotKinematics``).
@@ -17,15 +23,21 @@ error with respect to the model's joint vector (pinocchio order, see ``RobotKine
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+from abc import ABC
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from routing.backend import HAND_FRAME, INDEX_TIP_FRAME, THUMB_TIP_FRAME, TIP_FRAMES
 from routing.errors import IKError, choices
-from routing.ik.model import KinematicState, KinematicTerm, PointTerm, RotationErrorTerm
+from routing.ik.model import KinematicState
+from routing.ik.terms import (  # noqa: F401 - rotation_error*: re-exported (they lived here)
+    KinematicTerm,
+    PointTerm,
+    RotationErrorTerm,
+    rotation_error,
+    rotation_error_jacobian,
+)
 
 #: Short names accepted wherever a fingertip frame is expected.
 TIP_ALIASES: dict[str, str] = {"index": INDEX_TIP_FRAME, "thumb": THUMB_TIP_FRAME}
@@ -98,41 +110,14 @@ def _check_frame_name(frame: object, field: str) -> str:
 
 
 # ---------------------------------------------------------------------------------------
-# the rotation error of the pose objectives (helpers for new objectives; the built-in ones
-# inline the same algebra)
-# ---------------------------------------------------------------------------------------
-def rotation_error(R_target: np.ndarray, R_current: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rotation vector of E = R_target @ R_current.T (rad), and E."""
-    E = R_target.dot(R_current.T)
-    return pin.log3(E), E
-
-
-def rotation_error_jacobian(E: np.ndarray, Jw: np.ndarray) -> np.ndarray:
-    """d log(R_t R_c^T)/dq from the angular Jacobian ``Jw`` of R_c (axes of R_t's frame).
-
-    With R_c' = [w]x R_c, E = R_t R_c^T moves as E exp(-[w]x dt), so de = -Jlog3(E) w.
-    """
-    return (-pin.Jlog3(E)).dot(Jw)
-
-
-def _pose_error(p_target: np.ndarray, R_target: np.ndarray, p: np.ndarray, R: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """[p_target - p ; log(R_target R^T)] and E = R_target R^T."""
-    e = np.empty(6)
-    np.subtract(p_target, p, out=e[:3])
-    e[3:], E = rotation_error(R_target, R)
-    return e, E
-
-
-# ---------------------------------------------------------------------------------------
 # objectives
 # ---------------------------------------------------------------------------------------
 class AffineTerms:
     """An objective's error as an affine function of kinematic terms (the solvers' batched
     path): ``e = offset``, then ``e[row:row + 3] += coef * value(term)`` for every
     ``(row, coef, term)`` in ``terms`` (terms: :class:`routing.ik.model.PointTerm`,
-    :class:`routing.ik.model.RotationErrorTerm`). Must give exactly :meth:`Objective.evaluate`'s
-    error (and so its Jacobian) on every row, whatever the weight. Treat as immutable
+    :class:`routing.ik.model.RotationErrorTerm`): the one statement of the error, from which
+    :meth:`Objective.evaluate` and the solvers' batch both compute it. Treat as immutable
     (objectives build a new one when their target changes); ``solver_info`` is the
     solvers' cache of what they derive from it."""
 
@@ -149,8 +134,8 @@ class Objective(ABC):
     """One weighted term 0.5 * e^T diag(weight) e of the IK cost.
 
     Subclasses set ``frames`` (frame names read: the solver checks they exist), ``dim`` and
-    ``weight`` (shape (dim,)), and implement :meth:`evaluate`. ``name`` labels the objective
-    in results and messages.
+    ``weight`` (shape (dim,)), and implement :meth:`affine_terms` or :meth:`evaluate`.
+    ``name`` labels the objective in results and messages.
     """
 
     frames: tuple[str, ...] = ()
@@ -171,7 +156,6 @@ class Objective(ABC):
     def _weight_changed(self) -> None:  # noqa: B027 - optional hook
         """Hook for subclasses (e.g. to skip Jacobian blocks of zero weight)."""
 
-    @abstractmethod
     def evaluate(self, state: KinematicState, jacobian: bool
                  ) -> tuple[np.ndarray, np.ndarray | None]:
         """Error e (dim,) and, if ``jacobian``, de/dq (dim, n); else (e, None).
@@ -179,7 +163,26 @@ class Objective(ABC):
         ``state`` gives poses, points and Jacobians at one configuration
         (:class:`routing.ik.model.KinematicState`; ``state.q`` is the joint vector in the
         model's order, rad). Do not modify arrays obtained from it.
+
+        Default: from :meth:`affine_terms`, each term by its own definition
+        (``term.evaluate``); a term whose rows all have zero weight gets no Jacobian (left
+        at zero: it does not enter the cost), the error is always complete. Objectives
+        without affine terms override this.
         """
+        form = self.affine_terms()
+        if form is None:
+            raise NotImplementedError(f"{type(self).__name__}: implement evaluate() or "
+                                      "affine_terms()")
+        e = np.array(form.offset, dtype=float)
+        J = np.zeros((self.dim, state.q.shape[0])) if jacobian else None
+        w = self._weight
+        for row, coef, term in form.terms:
+            rows = slice(row, row + 3)
+            value, dvalue = term.evaluate(state, J is not None and bool(np.count_nonzero(w[rows])))
+            e[rows] += coef * value
+            if dvalue is not None and J is not None:
+                J[rows] += coef * dvalue
+        return e, J
 
     def affine_terms(self) -> AffineTerms | None:
         """Optional: the error as :class:`AffineTerms` of kinematic terms, which lets the
@@ -196,15 +199,14 @@ class Objective(ABC):
 
 
 class _PoseObjective(Objective):
-    """Shared part of the 6-D pose objectives: Jacobian blocks of zero weight are skipped
-    (left at zero; they do not enter the cost), the error is always complete."""
+    """Shared part of the 6-D pose objectives: e = [p_target - p ; log(R_target R^T)] as a
+    point term and a rotation-error term (:meth:`affine_terms`); Jacobian blocks of zero
+    weight are skipped (left at zero; they do not enter the cost), the error is always
+    complete."""
 
     dim = 6
-    _pos = _rot = True
-
-    def _weight_changed(self) -> None:
-        self._pos = bool(np.count_nonzero(self._weight[:3]))
-        self._rot = bool(np.count_nonzero(self._weight[3:]))
+    frame: str
+    _affine: AffineTerms | None = None
 
     @property
     def target(self) -> np.ndarray:
@@ -231,6 +233,7 @@ class _PoseObjective(Objective):
     _ref: str | None = None  # reference frame of the pose (None = W)
 
     def affine_terms(self) -> AffineTerms:
+        """e = [p_target - p ; log(R_target R^T)]."""
         if self._affine is None:
             offset = np.zeros(6)
             offset[:3] = self._tp
@@ -257,22 +260,6 @@ class FramePoseInWorld(_PoseObjective):
         self.target = target
         self.weight = weight
         self.point = point_in_frame
-
-    def evaluate(self, state, jacobian):
-        f = self.frame
-        e, E = _pose_error(self._tp, self._tR, state.point(f, self.point), state.R[f])
-        if not jacobian:
-            return e, None
-        out = np.empty((6, state.q.shape[0]))
-        if self._pos:
-            np.negative(state.point_jacobian(f, self.point), out=out[:3])
-        else:
-            out[:3] = 0.0
-        if self._rot:
-            out[3:] = rotation_error_jacobian(E, state.J[f][3:])
-        else:
-            out[3:] = 0.0
-        return e, out
 
 
 class TipPoseInWorld(FramePoseInWorld):
@@ -315,23 +302,6 @@ class FramePoseInFrame(_PoseObjective):
         self.weight = weight
         self.point = point_in_frame
 
-    def evaluate(self, state, jacobian):
-        f, h = self.frame, self.reference
-        e, E = _pose_error(self._tp, self._tR, state.point_in(f, h, self.point),
-                           state.rotation_in(f, h))
-        if not jacobian:
-            return e, None
-        out = np.empty((6, state.q.shape[0]))
-        if self._pos:
-            np.negative(state.point_jacobian_in(f, h, self.point), out=out[:3])
-        else:
-            out[:3] = 0.0
-        if self._rot:
-            out[3:] = rotation_error_jacobian(E, state.angular_jacobian_in(f, h))
-        else:
-            out[3:] = 0.0
-        return e, out
-
 
 class TipPoseInHand(FramePoseInFrame):
     """Pose of a fingertip frame in the hand frame H (W_fh,i)."""
@@ -351,6 +321,7 @@ class RelativeTipPositionInHand(Objective):
     """
 
     dim = 3
+    _affine: AffineTerms | None = None
 
     def __init__(
         self,
@@ -384,8 +355,9 @@ class RelativeTipPositionInHand(Objective):
     def points(self, value: object) -> None:
         if not isinstance(value, (tuple, list)) or len(value) != 2:
             raise IKError(f"{self.name}.points: expected (point_a or None, point_b or None)")
-        self._points = tuple(None if pt is None else check_vector(pt, 3, f"{self.name}.points[{i}]")
-                             for i, pt in enumerate(value))
+        pa, pb = (None if pt is None else check_vector(pt, 3, f"{self.name}.points[{i}]")
+                  for i, pt in enumerate(value))
+        self._points = (pa, pb)
         self._affine = None
 
     @property
@@ -399,16 +371,9 @@ class RelativeTipPositionInHand(Objective):
         self._affine = None
 
     def affine_terms(self) -> AffineTerms:
+        """e = target - p_a + p_b (both in H)."""
         if self._affine is None:
             (a, b), h, (pa, pb) = self.tips, self.hand, self.points
             self._affine = AffineTerms(self._target.copy(), (
                 (0, -1.0, PointTerm(a, h, pa)), (0, 1.0, PointTerm(b, h, pb))))
         return self._affine
-
-    def evaluate(self, state, jacobian):
-        (a, b), h, (pa, pb) = self.tips, self.hand, self.points
-        e = self._target - state.point_in(a, h, pa)
-        e += state.point_in(b, h, pb)
-        if not jacobian:
-            return e, None
-        return e, state.point_jacobian_in(b, h, pb) - state.point_jacobian_in(a, h, pa)

@@ -32,8 +32,9 @@ from scipy.linalg import lapack
 from scipy.optimize import Bounds, minimize
 
 from routing.errors import IKError, choices
-from routing.ik.model import PointTerm, RobotKinematics, RotationErrorTerm, TermBatch
+from routing.ik.model import RobotKinematics
 from routing.ik.objectives import AffineTerms, Objective
+from routing.ik.terms import PointTerm, RotationErrorTerm, TermBatch
 
 METHODS: tuple[str, ...] = ("fast", "slsqp", "dls")
 #: Default iteration limits per method (SLSQP: the authors' 1000).
@@ -76,7 +77,7 @@ class Problem:
     Rows of zero weight stay in (as zeros); they change neither C nor A^T A.
 
     Objectives that describe their error by :meth:`Objective.affine_terms` are evaluated
-    together, batched (:class:`routing.ik.model.TermBatch`: one FK, shared terms computed
+    together, batched (:class:`routing.ik.terms.TermBatch`: one FK, shared terms computed
     once); the others through :meth:`Objective.evaluate` on a :class:`KinematicState`.
     """
 
@@ -134,6 +135,9 @@ class Problem:
         for k, (obj, rows) in enumerate(self._rows):
             form = obj.affine_terms()
             if form is None:
+                if type(obj).evaluate is Objective.evaluate:
+                    raise IKError(f"objectives[{k}] ({obj.name}): {type(obj).__name__} "
+                                  "implements neither affine_terms() nor evaluate()")
                 others.append((obj, rows))
                 continue
             info = form.solver_info

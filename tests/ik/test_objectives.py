@@ -8,6 +8,7 @@ import pytest
 from routing.backend import HAND_FRAME, INDEX_TIP_FRAME, THUMB_TIP_FRAME
 from routing.errors import IKError
 from routing.ik import (
+    AffineTerms,
     FramePoseInFrame,
     HandPoseInWorld,
     Objective,
@@ -285,3 +286,60 @@ def test_live_frame_table_follows_a_copied_model(kin):
         np.testing.assert_allclose(r2, r, atol=1e-13)
         np.testing.assert_allclose(A2, A, atol=1e-12)
     assert twin.frame_table().ctypes.data != kin.frame_table().ctypes.data
+
+
+class TipPositionInWorld(Objective):
+    """A new objective written outside the package by its affine terms only (no evaluate):
+    p_target - p_tip in W."""
+
+    dim = 3
+    name = "tip_position_in_world"
+
+    def __init__(self, target, weight):
+        from routing.ik import PointTerm
+
+        self.frames = (INDEX_TIP_FRAME,)
+        self.weight = weight
+        self._form = AffineTerms(np.asarray(target, dtype=float),
+                                 ((0, -1.0, PointTerm(INDEX_TIP_FRAME, None, POINT)),))
+
+    def affine_terms(self):
+        return self._form
+
+
+def test_an_objective_stated_by_its_terms_is_evaluated_from_them(kin):
+    """Objective.evaluate derives error and Jacobian from the affine terms' definitions: it
+    matches finite differences, the solvers' batch, and a solve reaches the target."""
+    rng = np.random.default_rng(11)
+    qm = kin.to_model_q(rng.uniform(np.maximum(kin.lower_rad, -2.5), np.minimum(kin.upper_rad, 2.5)))
+    T = kin.fk(INITIAL_Q_RAD)[INDEX_TIP_FRAME]
+    target = T[:3, :3] @ POINT + T[:3, 3] + [0.01, 0.0, -0.01]  # reachable: 1.4 cm away
+    obj = TipPositionInWorld(target, np.ones(3))
+    e, J = obj.evaluate(kin.state(qm, True), True)
+    h = 1e-6
+    fd = np.empty_like(J)
+    for i in range(kin.nq):
+        dq = np.zeros(kin.nq)
+        dq[i] = h
+        fd[:, i] = (obj.evaluate(kin.state(qm + dq, False), False)[0]
+                    - obj.evaluate(kin.state(qm - dq, False), False)[0]) / (2 * h)
+    assert np.abs(J - fd).max() < 1e-6
+    r, A = Problem(kin, [obj]).residual_jacobian(qm)
+    np.testing.assert_allclose(r, e, atol=1e-12)
+    np.testing.assert_allclose(A, J, atol=1e-10)
+    res = solve(kin, INITIAL_Q_RAD, [obj], method="fast")
+    assert res.weighted_error < 1e-6 and np.abs(res.errors[0]).max() < 1e-6
+
+
+def test_an_objective_with_neither_terms_nor_evaluate_is_named(kin):
+    class Empty(Objective):
+        dim = 3
+        name = "empty"
+
+        def __init__(self):
+            self.weight = np.ones(3)
+
+    with pytest.raises(IKError, match=r"objectives\[0\] \(empty\): Empty implements neither"):
+        Problem(kin, [Empty()])
+    with pytest.raises(NotImplementedError, match="implement evaluate"):
+        Empty().evaluate(kin.state(kin.to_model_q(INITIAL_Q_RAD), False), False)
