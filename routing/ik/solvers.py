@@ -13,6 +13,9 @@ individual objectives:
 - ``"dls"``: weighted damped least squares (Buss 2004), joint limits by clipping; the
   paper's baseline.
 
+The joint bounds of a solve are one :class:`routing.ik.limits.ConfigurationLimit` (the
+model's, or ``bounds``): every method keeps its iterates in that box through it.
+
 All methods warm-start from ``q0`` (clipped into the bounds), always return joints within
 the bounds, and never raise for an unreachable target: they return their solution and its
 residual (for "fast" and "slsqp" the best point found; DLS returns its last iterate).
@@ -26,12 +29,14 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 from scipy.linalg import lapack
-from scipy.optimize import Bounds, minimize
+from scipy.optimize import minimize
 
 from routing.errors import IKError, choices
+from routing.ik.limits import ConfigurationLimit
 from routing.ik.model import RobotKinematics
 from routing.ik.objectives import AffineTerms, Objective
 from routing.ik.terms import PointTerm, RotationErrorTerm, TermBatch
@@ -140,7 +145,7 @@ class Problem:
                                   "implements neither affine_terms() nor evaluate()")
                 others.append((obj, rows))
                 continue
-            info = form.solver_info
+            info: Any = form.solver_info
             if info is None:
                 info = form.solver_info = _form_info(k, obj, form)
             offset[rows] = form.offset
@@ -150,7 +155,7 @@ class Problem:
         self._batch = None
         if parts:
             key = ("problem", self.m, tuple(parts))
-            cached = kin.solver_cache.get(key)
+            cached: Any = kin.solver_cache.get(key)
             if cached is None:
                 if len(kin.solver_cache) > 256:
                     kin.solver_cache.clear()
@@ -184,8 +189,8 @@ class Problem:
                 ek, Jk = obj.evaluate(state, jacobian)
                 r[rows] = ek * self.sqrt_w[rows]
                 e_other.append(np.array(ek, dtype=float))
-                if jacobian:
-                    np.multiply(sw[rows], Jk, out=A[rows])
+                if A is not None:  # = jacobian
+                    np.multiply(sw[rows], cast(np.ndarray, Jk), out=A[rows])
             self._last_other = e_other
         self._last_q = q.copy()
         return r, A
@@ -196,7 +201,8 @@ class Problem:
 
     def residual_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(r(q), dr/dq), shapes (m,) and (m, n), fresh arrays."""
-        return self._evaluate(q, True)
+        r, A = self._evaluate(q, True)
+        return r, cast(np.ndarray, A)
 
     def error_vector(self, q: np.ndarray) -> np.ndarray:
         """Unweighted stacked error e(q) (m,), a fresh array (reuses the last evaluation
@@ -259,7 +265,7 @@ def _build_structure(kin: RobotKinematics, m: int, forms: list[tuple[int, Affine
     entries: list[tuple[int, float, int, int]] = []  # (row, coef, kind, i)
     for start, form in forms:
         for row, coef, term in form.terms:
-            if type(term) is PointTerm:
+            if isinstance(term, PointTerm):  # exactly PointTerm (checked by _form_info)
                 i = index.get(term.skey)
                 if i is None:
                     i = index[term.skey] = len(points)
@@ -367,27 +373,15 @@ def box_qp(H: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     return _clip(x, lo, hi)
 
 
-def _prepare(kin: RobotKinematics, q0: object, objectives, bounds) -> tuple:
+def _prepare(kin: RobotKinematics, q0: object, objectives, bounds
+             ) -> tuple[Problem, np.ndarray, ConfigurationLimit]:
+    """The problem, the warm start clipped into the limits, and the limits of a solve."""
     if not isinstance(kin, RobotKinematics):
         raise IKError(f"kin: expected a RobotKinematics, got {type(kin).__name__}")
     q_pub = kin.check_q(q0, "q0")
     problem = Problem(kin, objectives)
-    if bounds is None:
-        lo, hi = kin.model_bounds()
-    else:
-        if not isinstance(bounds, (tuple, list)) or len(bounds) != 2:
-            raise IKError("bounds: expected (lower_rad, upper_rad), each of shape "
-                          f"({kin.nq},) in joint_names order")
-        lo_p = np.array(bounds[0], dtype=float)
-        hi_p = np.array(bounds[1], dtype=float)
-        if lo_p.shape != (kin.nq,) or hi_p.shape != (kin.nq,):
-            raise IKError(f"bounds: expected two arrays of shape ({kin.nq},), got "
-                          f"{lo_p.shape} and {hi_p.shape}")
-        if not (lo_p <= hi_p).all():  # also False for NaN
-            raise IKError("bounds: need lower <= upper for every joint, no NaN")
-        lo, hi = kin.to_model_q(lo_p), kin.to_model_q(hi_p)
-    q = _clip(kin.to_model_q(q_pub), lo, hi)
-    return problem, q, lo, hi
+    limit = ConfigurationLimit.from_model(kin, bounds)
+    return problem, limit.clip(kin.to_model_q(q_pub)), limit
 
 
 def _result(problem: Problem, q: np.ndarray, it: int, status: str, converged: bool,
@@ -416,7 +410,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
     descent step is left on the box (first-order optimal). ``iterations`` counts the trial
     points evaluated.
     """
-    problem, q, lo, hi = _prepare(kin, q0, objectives, bounds)
+    problem, q, limit = _prepare(kin, q0, objectives, bounds)
     max_iter = DEFAULT_MAX_ITER["fast"] if max_iter is None else int(max_iter)
     tol = DEFAULT_TOL["fast"] if tol is None else float(tol)
     n = problem.n
@@ -437,8 +431,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
     no_fixed = _no_fixed(n)
     was_fixed = fixed = no_fixed
     # joints at a bound (kept up to date from the steps instead of recomputed)
-    at_lo = q <= lo
-    at_hi = q >= hi
+    at_lo, at_hi = limit.at_bounds(q)
     on_bound = bool(_nnz(at_lo) or _nnz(at_hi))
     status, converged = "max_iter", False
     it = 0
@@ -452,7 +445,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
         any_fixed = False
         if on_bound:
             fixed = (at_lo & (g > 0.0)) | (at_hi & (g < 0.0)) | ((at_lo | at_hi) & was_fixed)
-            any_fixed = _nnz(fixed) > 0
+            any_fixed = bool(_nnz(fixed))
         if any_fixed:
             rhs = mg.copy()
             rhs[fixed] = 0.0
@@ -469,7 +462,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
                 break
             lam = max(4.0 * lam, 1e-8 * scale)
         q_new = q + dq
-        exact = not (_nnz(q_new < lo) or _nnz(q_new > hi))
+        exact = not limit.outside(q_new)
         if exact and any_fixed:  # KKT: the fixed joints' multipliers must push outward
             mult = ((B[fixed].dot(dq) + lam * dq[fixed] + g[fixed])
                     * np.where(at_lo[fixed], 1.0, -1.0))
@@ -482,10 +475,11 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
         else:  # solve the model on the box exactly (needs the full model PD)
             while not _spd_try(B + lam * eye, g)[1]:
                 lam = max(4.0 * lam, 1e-8 * scale)
-            dq = box_qp(B + lam * eye, g, lo - q, hi - q, x_start=dq)
-            q_new = _clip(q + dq, lo, hi)  # guard against rounding at the bounds
+            dq = box_qp(B + lam * eye, g, *limit.step_box(q), x_start=dq)
+            q_new = limit.clip(q + dq)  # guard against rounding at the bounds
             dq = q_new - q
-            step_fixed = (q_new <= lo) | (q_new >= hi)
+            new_lo, new_hi = limit.at_bounds(q_new)
+            step_fixed = new_lo | new_hi
             pred = float(mg.dot(dq)) - 0.5 * float(dq.dot(B.dot(dq)))
         if not pred > 0.0:
             if S is not None:  # the secant term spoilt the model: retry with Gauss-Newton
@@ -494,7 +488,8 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
                 continue
             # Gauss-Newton model without descent on the box: first-order optimal, unless the
             # projected gradient says otherwise (then damp more: the step tends to -g / lam)
-            pg = np.where(q <= lo, np.minimum(g, 0.0), np.where(q >= hi, np.maximum(g, 0.0), g))
+            q_lo, q_hi = limit.at_bounds(q)
+            pg = np.where(q_lo, np.minimum(g, 0.0), np.where(q_hi, np.maximum(g, 0.0), g))
             if float(np.abs(pg).max()) > 1e-9 * scale and lam < 1e16 * scale:
                 lam *= 10.0
                 it -= 1
@@ -521,8 +516,7 @@ def solve_fast(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Object
                     at_hi = at_hi & step_fixed
                     on_bound = any_fixed
             else:
-                at_lo = q <= lo
-                at_hi = q >= hi
+                at_lo, at_hi = limit.at_bounds(q)
                 on_bound = bool(_nnz(at_lo) or _nnz(at_hi))
             H = A.T.dot(A)
             B = H + S
@@ -554,7 +548,7 @@ def _structured_secant(S: np.ndarray | None, s: np.ndarray, y: np.ndarray, y_sha
         if not sy > 1e-300:
             return np.zeros((s.shape[0], s.shape[0]))
         w = y_sharp / sy
-        S = 0.0
+        S_prev: np.ndarray | float = 0.0
     else:
         Ss = S.dot(s)
         sy, s_ys, sSs = np.array((y, y_sharp, Ss)).dot(s).tolist()
@@ -566,27 +560,28 @@ def _structured_secant(S: np.ndarray | None, s: np.ndarray, y: np.ndarray, y_sha
                 S = tau * S
                 Ss *= tau
         w = (y_sharp - Ss) / sy
+        S_prev = S
     # S + w y^T + y w^T - (w.s / s.y) y y^T  =  S + [w, y]^T [y, w - c y]  (one product)
     V1 = w - (float(w.dot(s)) / sy) * y
-    return np.array((w, y)).T.dot(np.array((y, V1))) + S
+    return np.array((w, y)).T.dot(np.array((y, V1))) + S_prev
 
 
 def solve_sqp(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Objective],
               max_iter: int | None = None, tol: float | None = None,
               bounds: tuple[np.ndarray, np.ndarray] | None = None) -> IKResult:
     """The paper's SLSQP (scipy) with analytic gradients; ``tol`` is SLSQP's ftol."""
-    problem, q, lo, hi = _prepare(kin, q0, objectives, bounds)
+    problem, q, limit = _prepare(kin, q0, objectives, bounds)
     max_iter = DEFAULT_MAX_ITER["slsqp"] if max_iter is None else int(max_iter)
     tol = DEFAULT_TOL["slsqp"] if tol is None else float(tol)
 
     def fun(x: np.ndarray) -> tuple[float, np.ndarray]:
-        x = _clip(x, lo, hi)
+        x = limit.clip(x)
         r, A = problem.residual_jacobian(x)
         return 0.5 * float(r @ r), A.T @ r
 
-    res = minimize(fun, q, jac=True, method="SLSQP", bounds=Bounds(lo, hi),
+    res = minimize(fun, q, jac=True, method="SLSQP", bounds=limit.scipy_bounds(),
                    options={"ftol": tol, "maxiter": max_iter})
-    q_sol = np.clip(np.asarray(res.x, dtype=float), lo, hi)
+    q_sol = limit.clip(np.asarray(res.x, dtype=float))
     return _result(problem, q_sol, int(res.nit), str(res.message), bool(res.success), "slsqp")
 
 
@@ -600,7 +595,7 @@ def solve_dls(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Objecti
     then q <- clip(q + dq). Stops when the clipped joint step is below ``tol`` rad and
     returns the last iterate (as the classical method; clipping can make it worse than q0).
     """
-    problem, q, lo, hi = _prepare(kin, q0, objectives, bounds)
+    problem, q, limit = _prepare(kin, q0, objectives, bounds)
     max_iter = DEFAULT_MAX_ITER["dls"] if max_iter is None else int(max_iter)
     tol = DEFAULT_TOL["dls"] if tol is None else float(tol)
     if not (np.isfinite(damping) and damping > 0):
@@ -612,7 +607,7 @@ def solve_dls(kin: RobotKinematics, q0: np.ndarray, objectives: Sequence[Objecti
         it += 1
         r, A = problem.residual_jacobian(q)
         dq = _spd_solve(A.T.dot(A) + reg, -(A.T.dot(r)))
-        q_new = _clip(q + dq, lo, hi)
+        q_new = limit.clip(q + dq)
         step = float(np.linalg.norm(q_new - q))
         q = q_new
         if step < tol:
