@@ -8,6 +8,7 @@ Pure pinocchio + numpy/scipy; never imports MuJoCo or ``sim``.
     res.q_rad, res.weighted_error, res.iterations, res.status, res.converged
 """
 
+from routing.ik.limits import ConfigurationLimit
 from routing.ik.model import KinematicState, RobotKinematics, default_model_path, fk
 from routing.ik.objectives import (
     AffineTerms,
@@ -25,6 +26,7 @@ from routing.ik.terms import PointTerm, RotationErrorTerm
 __all__ = [
     "METHODS",
     "AffineTerms",
+    "ConfigurationLimit",
     "FramePoseInFrame",
     "FramePoseInWorld",
     "HandPoseInWorld",
