@@ -465,7 +465,7 @@ def _parse_fixtures(ctx: _Ctx, data: Any, table: TableConfig, clamp_name: str
                               f"only valid with entrance: flaps (this clip has {entrance!r})")
             flap_k = _number(ctx, path + ("flap_stiffness_nm_rad",),
                              item["flap_stiffness_nm_rad"])
-        out.append(FixtureConfig(name=name, position_m=pos, yaw_rad=yaw, slot_width_m=slot,
+        out.append(FixtureConfig(name=name, position_m=(pos[0], pos[1]), yaw_rad=yaw, slot_width_m=slot,
                                  height_m=height, entrance=entrance,
                                  flap_stiffness_nm_rad=flap_k))
     return tuple(out)

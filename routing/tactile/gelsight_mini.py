@@ -106,7 +106,7 @@ class VideoSource:
             raise BackendError(f"GelSight: cannot open {'video file' if self.is_file else 'camera'} "
                                f"{self.device!r}")
         if not self.is_file:
-            cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*"MJPG"))
+            cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*"MJPG"))  # type: ignore[attr-defined]
             cap.set(cv2.CAP_PROP_FPS, fps)
             cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)
             if capture_size is not None:
@@ -277,7 +277,7 @@ class GelSightMiniDriver:
             ok = self._cap.grab()
             stamp = self._clock()
             return bool(ok), (self._cap.retrieve() if ok else None), stamp
-        ok, img = self._cap.read()
+        ok, img = self._cap.read()  # type: ignore[union-attr]  # a cv2 capture (no grab)
         return bool(ok), img, self._clock()
 
     def _loop(self) -> None:

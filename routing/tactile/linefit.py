@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from scipy.linalg import lapack
@@ -314,7 +315,7 @@ def fit_line(points0_m: np.ndarray, points1_m: np.ndarray, params: TactileParams
             c, g10 = _cost_and_grad(theta0 + m @ z, q_pts, reg10)
             g = mt @ g10
         memo[0], memo[1], memo[2] = z.tobytes(), c, g
-        return c
+        return cast(float, c)
 
     def fprime(z: np.ndarray) -> np.ndarray:
         if memo[0] != z.tobytes():

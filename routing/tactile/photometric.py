@@ -135,7 +135,7 @@ class PoissonSolver:
         tmp /= hr
         div += tmp
         spec = scipy.fft.dctn(div, type=2, norm="ortho", workers=1)
-        spec *= self._inv_den
+        spec *= self._inv_den  # type: ignore[attr-defined]  # set in __post_init__ (frozen)
         spec[0, 0] = 0.0
         return scipy.fft.idctn(spec, type=2, norm="ortho", workers=1)
 

@@ -268,6 +268,7 @@ def _clean_mask_full(raw: np.ndarray, params: TactileParams) -> np.ndarray:
 def segment_contact(depth: np.ndarray, params: TactileParams, init: Gmm1d | None = None) -> Segmentation:
     """Contact mask of a finite (rows, cols) depth image in depth units."""
     thr, plane, gmm = contact_threshold(depth, params, init=init)
-    raw = cv2.compare(np.asarray(depth, dtype=np.float32), thr, cv2.CMP_GT)
+    raw = cv2.compare(np.asarray(depth, dtype=np.float32), thr,  # type: ignore[call-overload]
+                      cv2.CMP_GT)  # (the cv2 stubs want an array threshold; a float works)
     mask, box = _clean_mask_box(raw, params, in_place=True)
     return Segmentation(mask=mask, threshold=thr, plane_depth=plane, gmm=gmm, box=box)

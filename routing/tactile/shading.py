@@ -62,7 +62,7 @@ def depth_gradients_per_mm(depth_units: np.ndarray) -> tuple[np.ndarray, np.ndar
     """Central-difference gradients of depth (mm of depth per mm) along columns and rows."""
     d_mm = np.asarray(depth_units, float) * MM_PER_UNIT
     g_row, g_col = np.gradient(d_mm, MM_PER_ROW, MM_PER_COL)
-    return g_col, g_row
+    return np.asarray(g_col), np.asarray(g_row)
 
 
 def marker_grid_px(grid: tuple[int, int] = (7, 9), jitter_px: float = 0.0,

@@ -232,7 +232,7 @@ def parse_randomize(node: YNode, scene_plain: dict[str, Any] | None,
     ConfigError at FILE:LINE:COL of the bad entry."""
     if not isinstance(node, YMap):
         raise _err(node.mark, "'randomize' must be a mapping of factor: {distribution}")
-    fixtures = None
+    fixtures: set[Any] | None = None  # the scene's fixture names
     if isinstance(scene_plain, dict):
         fx = scene_plain.get("fixtures") or []
         fixtures = {f.get("name") for f in fx if isinstance(f, dict)}
@@ -260,7 +260,8 @@ def parse_randomize(node: YNode, scene_plain: dict[str, Any] | None,
         arg = spec_node.value[kind]
         size = spec.size
         if size == -1:
-            v = _data_value(*name.split(".")[1:], kmark, data_plain, what)
+            _, group, key = name.split(".")  # data.GROUP.NAME (the only size -1 spec)
+            v = _data_value(group, key, kmark, data_plain, what)
             size = len(v) if isinstance(v, list) else None
             f.spec = FactorSpec(spec.kinds, spec.unit, size, spec.doc)
         if kind == "choice":

@@ -171,7 +171,7 @@ class RerunLog:
     def close(self) -> None:
         """Flush and close the file."""
         try:
-            self.rec.flush(blocking=True)
+            self.rec.flush(blocking=True)  # type: ignore[call-arg]  # not in every rerun
         except TypeError:
             self.rec.flush()
         disconnect = getattr(self.rec, "disconnect", None)
