@@ -115,8 +115,8 @@ def _check_frame_name(frame: object, field: str) -> str:
 class AffineTerms:
     """An objective's error as an affine function of kinematic terms (the solvers' batched
     path): ``e = offset``, then ``e[row:row + 3] += coef * value(term)`` for every
-    ``(row, coef, term)`` in ``terms`` (terms: :class:`routing.ik.model.PointTerm`,
-    :class:`routing.ik.model.RotationErrorTerm`): the one statement of the error, from which
+    ``(row, coef, term)`` in ``terms`` (terms: :class:`routing.ik.terms.PointTerm`,
+    :class:`routing.ik.terms.RotationErrorTerm`): the one statement of the error, from which
     :meth:`Objective.evaluate` and the solvers' batch both compute it. Treat as immutable
     (objectives build a new one when their target changes); ``solver_info`` is the
     solvers' cache of what they derive from it."""
