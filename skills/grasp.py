@@ -26,8 +26,9 @@ class RobustGrasp(ControlledSkill):
     SPEC = SkillSpec(
         name="RobustGrasp",
         doc="Move the open parallel fingers above a guessed cable point, descend so the cable "
-            "is between the gels, close with the grip force until contact (tactile: both pads "
-            "good; else proprioceptive gap), re-centre the hand on the cable.",
+            "is between the gels, close with the grip force until contact (tactile: a good "
+            "estimate while settling, the last settle_s; else proprioceptive gap), re-centre "
+            "the hand on the cable.",
         params=(
             Param("point_m", "vector", unit="m", length=3, default=[0.40, -0.41, 0.05],
                   doc="guessed cable point in W (the gel centres are brought there)"),
@@ -43,8 +44,10 @@ class RobustGrasp(ControlledSkill):
                   doc="closing speed of the gap"),
             Param("f_grip_n", "float", unit="N", default=1.0, min=0.1, max=3.0,
                   doc="grip force while closing and holding"),
-            Param("min_gap_m", "float", unit="m", default=0.0015, min=0.0, max=0.03,
-                  doc="proprioceptive contact: smallest gap that means a cable is held"),
+            Param("min_gap_m", "float", unit="m", default=0.001, min=0.0, max=0.03,
+                  doc="proprioceptive contact: smallest gap that means a cable is held (the "
+                      "bare gels meet at 0.8 mm, a 3 mm rope squeezed at 1 N reads 1.2-1.5 "
+                      "mm)"),
             Param("min_gap_tactile_m", "float", unit="m", default=0.0005, min=0.0, max=0.03,
                   doc="least gel gap when the tactile estimate reports good contact with "
                       "points on both pads (a squeezed soft cable; the bare gels: 0.8 mm)"),
@@ -67,6 +70,8 @@ class RobustGrasp(ControlledSkill):
         c0 = self.ctl.centre_w(self.ctl.q_target_rad)
         self.phase = "move"
         self.path = Line(c0, self.point + up, self.params["move_speed_m_s"])
+        #: new tactile estimates while settling after the close: (good, points on both pads)
+        self.settle_frames: list[tuple[bool, bool]] = []
         self.t_phase = self.backend.time_s()
 
     def _next(self, phase: str) -> None:
@@ -89,7 +94,10 @@ class RobustGrasp(ControlledSkill):
         elif self.phase == "close":
             gap = max(0.0, prm["open_gap_m"] - prm["close_speed_m_s"] * t)
             ctl.command_parallel(self.point, gap, prm["f_grip_n"])
-            ctl.tactile()
+            r = ctl.tactile()
+            if gap <= 0.0 and r is not None and r.new:
+                e = r.estimate
+                self.settle_frames.append((bool(e.good_contact), min(e.n_points) > 0))
             if gap <= 0.0 and t > prm["open_gap_m"] / prm["close_speed_m_s"] + prm["settle_s"]:
                 return self._judge()
         self.feedback_message = self.phase
@@ -99,15 +107,20 @@ class RobustGrasp(ControlledSkill):
         prm, ctl = self.params, self.ctl
         gap = ctl.gel_gap_m()
         r = ctl.tactile()   # None before any estimate
-        tactile = None if r is None else bool(r.estimate.good_contact)
+        # judged over the settle window, not one frame: a single estimate without good
+        # contact (a frame between two good ones) does not fail the grasp
+        frames = self.settle_frames or ([] if r is None else [
+            (bool(r.estimate.good_contact), min(r.estimate.n_points) > 0)])
+        tactile = None if not frames else any(g for g, _ in frames)
         if tactile is False and ctl.tactile_seen_contact:
-            self.feedback_message = "tactile: no good contact on both pads after closing"
+            self.feedback_message = (f"tactile: no good contact on both pads after closing "
+                                     f"({len(frames)} estimate(s) while settling)")
             return Status.FAILURE
         # good contact with points on both pads: a cable is there even when a soft one is
         # squeezed below min_gap_m (rope, 3 mm: 1.2 mm gap at 1 N). With no cable the bare
         # gels touch (0.8 mm gap) and the estimate can still say "good" from one pad alone
         # (0 and 1249 points), so both pads must see contact, and min_gap_tactile_m holds
-        both = r is not None and bool(tactile) and min(r.estimate.n_points) > 0
+        both = any(g and b for g, b in frames)
         lower = min(prm["min_gap_tactile_m"], prm["min_gap_m"]) if both else prm["min_gap_m"]
         if not (lower <= gap <= prm["max_gap_m"]):
             self.feedback_message = (f"no cable between the fingers: gel gap {gap * 1e3:.1f} mm "

@@ -7,13 +7,14 @@ orientation (the following's R_adjust would tilt them onto the clip).
 
 Seat check (``check``), never ground truth:
 
-- ``slip`` (default): lift ``retreat_m`` with the grip lowered to ``check_grip_n`` and read
-  the tactile marker shear along the fingers (sensor y, mean of the pads). A cable seated in
-  the clip 3 cm away is held down: it slides through the lightened grasp and drags the gels
-  towards the fingertips (the shear drops by 0.37-0.71 mm to -0.20..-0.32 mm); a cable lying
-  on the clip or free comes up with the fingers. No tactile contact at the press point means
-  the cable is not in the grasp at all. Independent of the cable's bending stiffness (the
-  side force below is not: a seated rope reads 0.07 N, a seated soft tube 0.07-0.48 N).
+- ``slip`` (default): lift up to ``retreat_m`` with the grip lowered to ``check_grip_n``
+  and follow the cable's contact line along the fingers (tactile estimate). A cable seated
+  in the clip 3 cm away is held down and slides through the lightened grasp towards the
+  fingertips: ``check_slide_mm`` of slide is "seated" and stops the lift (further on, a
+  held cable slides out of the grasp); a cable lying on the clip or free comes up with the
+  fingers. No good tactile contact at the press point means the cable is not in the grasp.
+  Independent of the cable's bending stiffness (the side force below is not: a seated rope
+  reads 0.07 N, a seated soft tube 0.07-0.48 N).
 - ``side_force`` (used when the sensors never reported contact, e.g. blank frames):
   move ``check_m`` to the side of the slot and back; a seated cable holds the fingers back
   (``ArmHandController.hand_force_w``: the servo deflections, eq. 2 read backwards). When it
@@ -23,8 +24,8 @@ Seat check (``check``), never ground truth:
   ``-check_min_n``: not the cable).
 
 ``pull_m`` > 0 draws the grasp along the slot after the press until the sensed pull reaches
-``pull_force_n`` (a taut cable is pulled down into the clip; a limp one cannot be pushed).
-Measured numbers: docs/skills.md.
+``pull_force_n`` (a taut cable is pulled down into the clip; a limp one cannot be pushed)
+and, with ``pull_return``, back to the press point. Measured numbers: docs/skills.md.
 """
 
 from __future__ import annotations
@@ -54,9 +55,11 @@ class PlaceOnFixture(ControlledSkill):
             "clip along the slot direction at carry height with the pads turned along the slot, "
             "lower to press_height_m (optionally rolling the hand by tilt_deg about H's X), "
             "hold for press_s, pressing down with press_force_n through the fingers (eq. 2); "
-            "then check the seat by sensing (check): slip = lift retreat_m with the grip "
-            "lowered to check_grip_n, a seated cable is held down by the clip and the "
-            "tactile shear along the fingers reverses; side_force (without tactile contact) "
+            "optionally draw pull_m along the slot and back (pull_return); "
+            "then check the seat by sensing (check): slip = lift up to retreat_m with the "
+            "grip lowered to check_grip_n; a seated cable is held down by the clip and its "
+            "tactile contact line slides check_slide_mm towards the fingertips (the lift "
+            "stops there); side_force (without tactile contact) "
             "= move check_m to the side of the slot and back, "
             "a seated cable holds the fingers back (force from the servo deflections); less "
             "than check_min_n is 'not seated': lift retry_lift_m, shift the press point across the "
@@ -80,26 +83,26 @@ class PlaceOnFixture(ControlledSkill):
                   doc="carry speed"),
             Param("press_s", "float", unit="s", default=0.5, min=0.0, max=10.0,
                   doc="time holding the press"),
-            Param("retreat_m", "float", unit="m", default=0.02, min=0.0, max=0.2,
-                  doc="lift of the grasp point after pressing"),
+            Param("retreat_m", "float", unit="m", default=0.035, min=0.0, max=0.2,
+                  doc="lift of the grasp point after pressing (slip check: at most this)"),
             Param("press_force_n", "float", unit="N", default=0.3, min=0.0, max=2.0,
                   doc="downward force added at the gel centres while lowering and pressing "
                       "(eq. 2, split over the two fingers)"),
             Param("check", "str", default="slip", choices=("slip", "side_force", "none"),
-                  doc="seat check: slip (default) = the tactile marker shear along the "
-                      "fingers during the retreat lift (a seated cable is held down by the "
-                      "clip and drags the gels towards the fingertips; side_force when the "
+                  doc="seat check: slip (default) = the tactile contact line's slide along "
+                      "the fingers during the retreat lift (a seated cable is held down by "
+                      "the clip and slides towards the fingertips; side_force when the "
                       "sensors never reported contact, e.g. blank frames); side_force = the "
                       "servo-force side move (misses seated soft cables: docs/skills.md); none"),
-            Param("check_slip_mm", "float", unit="mm", default=0.3, min=0.01, max=5.0,
-                  doc="slip check: seated when the marker shear along the fingers (mean of "
-                      "the two pads, sensor y, + towards the finger base) drops by at least "
-                      "this from the press to the end of the lift and ends at or below "
-                      "check_slip_end_mm (the gels dragged towards the fingertips)"),
-            Param("check_slip_end_mm", "float", unit="mm", default=-0.15, min=-5.0, max=5.0,
-                  doc="slip check: the largest shear along the fingers at the end of the "
-                      "lift that counts as seated (mm; below 0: towards the fingertips)"),
-            Param("check_grip_n", "float", unit="N", default=0.5, min=0.05, max=3.0,
+            Param("check_slide_mm", "float", unit="mm", default=2.0, min=0.1, max=10.0,
+                  doc="slip check: seated when the cable's contact line (tactile estimate, "
+                      "along the fingers) slides at least this far towards the fingertips "
+                      "during the lift; the lift stops there (a held cable would otherwise "
+                      "slide out of the grasp)"),
+            Param("lower_after_check", "bool", default=False,
+                  doc="slip check passed: lower back to the press point (the held cable "
+                      "slack again) before ending"),
+            Param("check_grip_n", "float", unit="N", default=0.3, min=0.05, max=3.0,
                   doc="slip check: grip force during the lift, low enough that a seated "
                       "cable slides through the grasp instead of being pulled out of the clip"),
             Param("check_m", "float", unit="m", default=0.02, min=0.0, max=0.05,
@@ -109,8 +112,10 @@ class PlaceOnFixture(ControlledSkill):
                   doc="seat check: least sideways force (fingers' servo deflections) with "
                       "which a seated cable holds the fingers back; less is FAILURE"),
             Param("attempts", "int", default=1, min=1, max=9,
-                  doc="presses in all (1 = no retry) while the seat check says not seated; "
-                      "more than 1 can pass an unseated cable (docs/skills.md)"),
+                  doc="presses in all (1 = no retry) while the seat check says not seated "
+                      "(slip: lower back to the press point, press again, with the draw if "
+                      "pull_on is retry; side_force: across the slot, and more than 1 can "
+                      "pass an unseated cable, docs/skills.md)"),
             Param("retry_step_m", "float", unit="m", default=0.002, min=0.0, max=0.01,
                   doc="search step across the slot between attempts (0, +s, -s, +2s, ...)"),
             Param("retry_lift_m", "float", unit="m", default=0.01, min=0.0, max=0.05,
@@ -125,6 +130,14 @@ class PlaceOnFixture(ControlledSkill):
                       "which the draw stops"),
             Param("pull_speed_m_s", "float", unit="m/s", default=0.02, min=0.002, max=0.1,
                   doc="speed of the draw"),
+            Param("pull_on", "str", default="first", choices=("first", "retry"),
+                  doc="draw (pull_m > 0) after every press (first) or only on the presses "
+                      "after a failed slip check (retry: a stiff cable seated by the press "
+                      "slides up through the grasp when drawn from below the clip)"),
+            Param("pull_return", "bool", default=True,
+                  doc="after the draw, move back to the press point at pull_speed_m_s (the "
+                      "cable slack again, so that the seat check's lift reads the clip, not "
+                      "the tension of the draw)"),
         ),
     )
 
@@ -142,6 +155,8 @@ class PlaceOnFixture(ControlledSkill):
         self.k = 0
         self.t_seg = self.backend.time_s()
         self.rx0, self.rz0 = ctl.rx_rad, ctl.rz_rad   # R_adjust left by the following (rad)
+        self.f_hold_n = ctl.f_grip_n   # the rigid grasp's grip force (N), back on a retry
+        self.verdict = Status.RUNNING   # the slip check's verdict while lowering after it
         self.check_tare_n: np.ndarray | None = None
         self.side_force_n = 0.0
         self.side_read = False
@@ -166,11 +181,13 @@ class PlaceOnFixture(ControlledSkill):
         if method == "side_force" and prm["check_m"] <= 0.0:
             method = "none"
         self.method = method
-        #: slip check: (shear along the fingers (mm), contact points) at the press's end,
-        #: and the drop of the shear during the lift (mm)
-        self.slip_before: tuple[float | None, int] = (None, 0)
-        self.slip_mm: float | None = None
-        self.shear_after_mm: float | None = None
+        #: slip check: the contact line's position along the fingers (sensor 0's y, mm) at
+        #: the press's end, its slide towards the fingertips during the lift (mm), the lift
+        #: done when it was read (m), and the marker shear along the fingers (mm) before/after
+        self.line_before_mm: float | None = None
+        self.slide_mm: float | None = None
+        self.lifted_m = 0.0
+        self.shear_mm: tuple[float | None, float | None] = (None, None)
 
     def _press_offsets(self, q: np.ndarray, force_n: float) -> np.ndarray:
         """``q`` (14,) with eq. (2) finger offsets for ``force_n`` (N) straight down in W,
@@ -229,7 +246,8 @@ class PlaceOnFixture(ControlledSkill):
         if self.phase == "retry":
             # lift, shift across the slot, lower (pressing while lowering, as the approach)
             line = self.lines[self.k]
-            self._command(line.at(t), prm["press_force_n"] if self.k == 2 else 0.0)
+            last = self.k == len(self.lines) - 1
+            self._command(line.at(t), prm["press_force_n"] if last else 0.0, self.f_hold_n)
             if line.done(t):
                 self.k += 1
                 self.t_seg = self.backend.time_s()
@@ -240,15 +258,22 @@ class PlaceOnFixture(ControlledSkill):
             self._command(self.press_w, prm["press_force_n"])
             if self.method == "slip":
                 ctl.tactile()   # keep the estimate fresh for the reading at the press's end
+                if t >= prm["press_s"] - SLIP_SETTLE_S:
+                    # the contact line's position: the newest good estimate near the end
+                    y = self._line_along_mm()
+                    if y is not None:
+                        self.line_before_mm = y
             if t >= prm["press_s"]:
-                if prm["pull_m"] > 0.0 and not self.pulled:
+                if (prm["pull_m"] > 0.0 and not self.pulled
+                        and (prm["pull_on"] == "first" or self.attempt > 0)):
                     self.pulled = True
                     self.pull_tare_n = ctl.hand_force_w()
                     self.pull_from = self.press_w.copy()
+                    self.line_before_mm = None   # read again at the end of the next press
                     self._next("pull")
                     return Status.RUNNING
                 if self.method == "slip":
-                    self.slip_before = self._shear_along_mm()
+                    self.shear_mm = (self._shear_along_mm(), None)
                 self._next("check" if self.method == "side_force" else "retreat")
             return Status.RUNNING
         if self.phase == "pull":
@@ -261,7 +286,17 @@ class PlaceOnFixture(ControlledSkill):
             self.pull_force_n = float(-(ctl.hand_force_w() - self.pull_tare_n) @ self.slot_w)
             if self.pull_force_n >= prm["pull_force_n"] or s >= prm["pull_m"]:
                 self.pulled_m = s
-                self._next("press")   # hold the press again at the drawn point, then check
+                # back to the press point (slack) or hold the press at the drawn point
+                self._next("pull_back" if prm["pull_return"] and s > 0.0 else "press")
+            return Status.RUNNING
+        if self.phase == "pull_back":
+            s = max(0.0, self.pulled_m - prm["pull_speed_m_s"] * t)
+            self.press_w = self.pull_from + s * self.slot_w
+            self._command(self.press_w, prm["press_force_n"])
+            if self.method == "slip":
+                ctl.tactile()
+            if s <= 0.0:
+                self._next("press")
             return Status.RUNNING
         if self.phase == "check":
             # seat check (static, from the servo deflections): settle at the press point,
@@ -302,67 +337,123 @@ class PlaceOnFixture(ControlledSkill):
             self._next("retry")
             return Status.RUNNING
         if self.phase == "retreat":
-            # straight up (no press force); the slip check reads the tactile shear meanwhile
+            # straight up (no press force); the slip check follows the contact line meanwhile
+            # and stops the lift once a held cable has slid check_slide_mm
+            if self.method == "slip" and self.line_before_mm is None:
+                return self._after_slip()   # no cable in the grasp at the press point
             retreat = self._retreat_w()
             u = min(1.0, t / max(prm["retreat_m"] / (0.5 * prm["speed_m_s"]), 1e-6))
             grip = prm["check_grip_n"] if self.method == "slip" else None
+            self.lifted_m = u * prm["retreat_m"]
             self._command(self.press_w + u * (retreat - self.press_w), 0.0, grip)
             if self.method == "slip":
                 ctl.tactile()
+                if self._slid():
+                    return self._after_slip()
             if u < 1.0:
                 return Status.RUNNING
             if self.method == "slip":
                 self._next("settle")
                 return Status.RUNNING
             return self._verdict_side_force()
-        # settle after the lift (slip check): hold, then read the shear on a fresh frame
-        self._command(self._retreat_w(), 0.0)
+        if self.phase == "lower":
+            # seated: back down to the press point with the light grip (the held cable slides
+            # back, slack again), then the rigid grip; a cable drawn taut between the clip
+            # and a lifted grasp was pulled out by the next skill's V (usb, seed 19)
+            line = self.lines[0]
+            done = line.done(t)
+            self._command(line.at(t), 0.0, self.f_hold_n if done else prm["check_grip_n"])
+            return self.verdict if done else Status.RUNNING
+        # settle after the full lift (slip check): hold, then read a fresh frame
+        self._command(self._retreat_w(), 0.0, prm["check_grip_n"])
         ctl.tactile()
-        if t < SLIP_SETTLE_S:
+        if t < SLIP_SETTLE_S and not self._slid():
             return Status.RUNNING
-        return self._verdict_slip()
+        return self._after_slip()
+
+    def _after_slip(self) -> Status:
+        """The slip check's verdict; on "not seated" with the cable still in the grasp and
+        attempts left: lower back to the press point and press again (RUNNING)."""
+        status = self._verdict_slip()
+        if status == Status.SUCCESS and self.params["lower_after_check"] and self.lifted_m > 0:
+            self.verdict = status
+            here = self.ctl.grip_point_w.copy()
+            self.lines = [Line(here, self.press_w, 0.5 * self.params["speed_m_s"])]
+            self._next("lower")
+            return Status.RUNNING
+        held = self.line_before_mm is not None and self._line_along_mm() is not None
+        if status == Status.SUCCESS or not held or self.attempt + 1 >= self.params["attempts"]:
+            return status
+        self.attempt_log.append((0.0, float(self.slide_mm or 0.0)))
+        self.attempt += 1
+        here = self.ctl.grip_point_w.copy()
+        self.lines = [Line(here, self.press_w, 0.5 * self.params["speed_m_s"])]
+        self.k = 0
+        self.pulled = False
+        self.line_before_mm, self.slide_mm, self.lifted_m = None, None, 0.0
+        self._next("retry")
+        return Status.RUNNING
 
     def _retreat_w(self) -> np.ndarray:
         """End of the retreat lift (W, m): ``retreat_m`` above the current press point."""
         return self.press_w + np.array([0.0, 0.0, self.params["retreat_m"]])
 
-    def _shear_along_mm(self) -> tuple[float | None, int]:
-        """(mean marker shear along the fingers (sensor y, mm) over the pads in contact,
-        smaller of the two pads' contact point counts) from the newest tactile estimate;
-        (None, 0) without any."""
+    def _estimate(self):
+        """The newest tactile estimate (no new estimator run), or None."""
         r = self.ctl.tactile(run_estimator=False)
-        if r is None:
-            return None, 0
-        e = r.estimate
+        return None if r is None else r.estimate
+
+    def _line_along_mm(self) -> float | None:
+        """Position of the cable's contact line along the fingers (sensor 0's y where the
+        fitted axis crosses x = 0, mm; smaller = nearer the fingertips), None without a good
+        estimate."""
+        e = self._estimate()
+        if e is None or not e.good_contact or e.pose is None:
+            return None
+        return float(e.pose[1]) * 1e3
+
+    def _shear_along_mm(self) -> float | None:
+        """Mean marker shear along the fingers (sensor y, mm) over the pads in contact."""
+        e = self._estimate()
+        if e is None:
+            return None
         ys = [float(v[1]) for v, n in zip(e.shear_mm, e.n_points, strict=True)
               if v is not None and n > 0]
-        return (float(np.mean(ys)) if ys else None), int(min(e.n_points))
+        return float(np.mean(ys)) if ys else None
+
+    def _slid(self) -> bool:
+        """True (and ``slide_mm`` set) once the contact line has slid ``check_slide_mm``
+        towards the fingertips since the press."""
+        y = self._line_along_mm()
+        if y is None or self.line_before_mm is None:
+            return False
+        self.slide_mm = self.line_before_mm - y
+        return self.slide_mm >= self.params["check_slide_mm"]
 
     def _verdict_slip(self) -> Status:
         prm = self.params
-        (y0, n0), (y1, n1) = self.slip_before, self._shear_along_mm()
-        if n0 <= 0 or y0 is None:
+        if self.line_before_mm is None:
             self.feedback_message = ("cable not seated: no cable in the grasp at the press "
-                                     f"point (tactile contact points per pad {n0})")
+                                     "point (no good tactile contact)")
             return Status.FAILURE
-        if n1 <= 0 or y1 is None:
+        self.shear_mm = (self.shear_mm[0], self._shear_along_mm())
+        lim = prm["check_slide_mm"]
+        if self.slide_mm is not None and self.slide_mm >= lim:
+            self.feedback_message = (
+                f"seated: the cable slid {self.slide_mm:.1f} mm towards the fingertips while "
+                f"the hand lifted {self.lifted_m * 1e3:.0f} mm: the clip held it down")
+            return Status.SUCCESS
+        if self._line_along_mm() is None:
             self.feedback_message = ("cable not seated: the cable left the grasp during the "
-                                     f"{prm['retreat_m']:g} m lift (no tactile contact)")
+                                     f"{self.lifted_m * 1e3:.0f} mm lift (no good tactile "
+                                     "contact)")
             return Status.FAILURE
-        self.slip_mm = y0 - y1
-        self.shear_after_mm = y1
-        lim = prm["check_slip_mm"]
-        text = (f"the marker shear along the fingers went {y0:+.2f} -> {y1:+.2f} mm during "
-                f"the {prm['retreat_m']:g} m lift")
-        end = prm["check_slip_end_mm"]
-        if self.slip_mm < lim or y1 > end:
-            self.feedback_message = (f"cable not seated: {text} (seated: a drop >= {lim:g} mm, "
-                                     f"check_slip_mm, to <= {end:+g} mm, check_slip_end_mm; "
-                                     "the cable came up with the fingers, nothing held it "
-                                     "down)")
-            return Status.FAILURE
-        self.feedback_message = f"seated: {text}: the clip held the cable down"
-        return Status.SUCCESS
+        slid = "no" if self.slide_mm is None else f"{self.slide_mm:.1f} mm"
+        self.feedback_message = (
+            f"cable not seated: the cable slid {slid} towards the fingertips during the "
+            f"{self.lifted_m * 1e3:.0f} mm lift (seated: >= {lim:g} mm, check_slide_mm); it "
+            "came up with the fingers, nothing held it down")
+        return Status.FAILURE
 
     def _verdict_side_force(self) -> Status:
         prm = self.params

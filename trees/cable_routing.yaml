@@ -38,7 +38,7 @@ scene:
   clamp: {position_m: [0.40, -0.45], yaw_rad: 1.5708, height_m: 0.05}
   fixtures:
     # snap-in flap clip on a 35 mm post; it holds >= 1 N pulls (docs/scene.md); flaps
-    # 3e-5 N m/rad: the stiffest the hand seats from here (1e-4, the default, it does not)
+    # 3e-5 N m/rad (0.074 N to enter; the default 1e-4: 0.21 N)
     - {name: clip_b, position_m: [0.46, -0.16], yaw_rad: 1.36, entrance: flaps, height_m: 0.035,
        flap_stiffness_nm_rad: 3.0e-5}
 success:
@@ -58,7 +58,10 @@ tree:
       params: {direction: [0, 1, 0], speed_m_s: $constants.speed, target_m: $points.follow_to}
     - skill: VToParallel
     - skill: PlaceOnFixture
-      params: {fixture_m: $points.clip_b, slot_direction: $vectors.clip_b_slot, offset_m: 0.03, press_height_m: 0.022, carry_height_m: 0.08, press_s: 1.0}
+      params: {fixture_m: $points.clip_b, slot_direction: $vectors.clip_b_slot, offset_m: 0.03, press_height_m: 0.022, carry_height_m: 0.08, press_s: 1.0,
+               attempts: 2, pull_on: retry, pull_m: 0.03, pull_force_n: 0.3}
+      # a second press if the tactile slip check says "not seated", drawing the cable 3 cm
+      # along the slot and back (a limp rope is only pulled into the clip taut)
     - skill: ParallelToV
       name: back_to_v
     - skill: FollowWhileHolding

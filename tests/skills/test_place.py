@@ -17,7 +17,7 @@ def _place_node(ep):
 def test_place_on_fixture_seats_the_cable_and_the_demo_follows_on(seed):
     """trees/cable_routing.yaml: clip_b is empty until PlaceOnFixture, seated when it ends,
     still seated at the end of the second follow, which gains >= 0.15 m of cable; the
-    skill's own seat check (the tactile slip during the lift) agrees."""
+    skill's own seat check (the tactile contact line's slide during the lift) agrees."""
     seated_during: dict[str, list[bool]] = {}
 
     def hook(b, gt, leaf):
@@ -32,8 +32,8 @@ def test_place_on_fixture_seats_the_cable_and_the_demo_follows_on(seed):
     assert all(seated_during["follow_second_direction"])  # and it stays seated
     place = _place_node(ep)
     assert place.method == "slip"
-    assert place.slip_mm >= place.params["check_slip_mm"], place.feedback_message
-    assert place.shear_after_mm <= place.params["check_slip_end_mm"], place.feedback_message
+    assert place.slide_mm >= place.params["check_slide_mm"], place.feedback_message
+    assert place.lifted_m < place.params["retreat_m"]   # stopped once it had slid
     m = gt.metrics()
     assert m["seated_fixtures"] == ["clip_b"]
     assert m["cable_between_pads"]
@@ -68,19 +68,18 @@ def _variant(tmp_path, old: str, new: str, name: str):
     return path
 
 
-def test_the_slip_check_reads_the_clip_holding_the_cable_down(tmp_path):
-    """`check: slip` on the demo (nominal scene): the cable is seated (ground truth) and
-    during the lift with the lightened grip it slides through the grasp, the marker shear
-    along the fingers reverses (drop >= check_slip_mm, ending below 0) and the skill passes;
-    the side move did not run."""
-    path = _variant(tmp_path, "press_s: 1.0}", "press_s: 1.0, check: slip}", "slip.yaml")
+def test_the_slip_check_reads_a_limp_rope_held_by_the_clip(tmp_path):
+    """The demo with the rope (3 mm, nearly limp; its side force when seated is 0.07 N): the
+    draw along the slot pulls it into the clip, and during the lift its contact line slides
+    >= check_slide_mm towards the fingertips; the skill passes and the rope is seated."""
+    path = _variant(tmp_path, "cable: {preset: usb, length_m: 1.0}",
+                    "cable: {preset: rope, length_m: 1.0}", "rope.yaml")
     ep = run_tree(path, seed=0, max_sim_s=60.0)
     place = _place_node(ep)
     assert place.method == "slip"
-    assert ep.bundle.ground_truth.metrics()["ever_seated_fixtures"] == ["clip_b"]
+    assert ep.bundle.ground_truth.seated_in_fixture("clip_b")
     assert place.status == Status.SUCCESS, place.feedback_message
-    assert place.slip_mm >= place.params["check_slip_mm"]
-    assert place.shear_after_mm <= place.params["check_slip_end_mm"]
+    assert place.slide_mm >= place.params["check_slide_mm"]
     assert not place.attempt_log
 
 
