@@ -8,9 +8,9 @@ data:
   points:
     grasp_guess: [0.40, -0.41, 0.048]
     follow_to: [0.40, -0.10, 0.036]
-    clip_b: [0.46, -0.16, 0.0]
+    clip_b: [0.47, -0.16, 0.0]
   vectors:
-    clip_b_slot: [0.209, 0.978, 0]   # clip_b's slot direction (yaw 1.36 rad)
+    clip_b_slot: [0.2375, 0.9714, 0]  # clip_b's slot direction (yaw 1.3309 rad)
     leave_clip_b: [0, 1, 0.15]       # the second follow, away from clip_b along its slot
   constants:
     speed: 0.05
@@ -39,7 +39,7 @@ scene:
   fixtures:
     # snap-in flap clip on a 35 mm post; it holds >= 1 N pulls (docs/scene.md); flaps
     # 3e-5 N m/rad (0.074 N to enter; the default 1e-4: 0.21 N)
-    - {name: clip_b, position_m: [0.46, -0.16], yaw_rad: 1.36, entrance: flaps, height_m: 0.035,
+    - {name: clip_b, position_m: [0.47, -0.16], yaw_rad: 1.3309, entrance: flaps, height_m: 0.035,
        flap_stiffness_nm_rad: 3.0e-5}
 success:
   - seated_fixtures contains clip_b

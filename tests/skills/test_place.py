@@ -45,7 +45,7 @@ def test_place_on_fixture_fails_from_sensing_when_the_clip_is_not_where_it_press
     not seated (ground truth) and PlaceOnFixture, which never reads ground truth, fails
     with its sensed reason instead of passing the unseated cable on."""
     text = (TREES / "cable_routing.yaml").read_text()
-    moved = text.replace("position_m: [0.46, -0.16], yaw_rad", "position_m: [0.53, -0.16], yaw_rad")
+    moved = text.replace("position_m: [0.47, -0.16], yaw_rad", "position_m: [0.54, -0.16], yaw_rad")
     assert moved != text
     path = tmp_path / "moved_clip.yaml"
     path.write_text(moved)
@@ -87,8 +87,7 @@ def test_with_blank_tactile_frames_the_slip_check_falls_back_to_the_servo_forces
     """`--tactile off` (placeholder frames): the sensors never report contact, so the slip
     check cannot run; PlaceOnFixture checks with the side move's servo forces instead (the
     same tree with the estimate off, not a weaker one)."""
-    path = _variant(tmp_path, "press_s: 1.0}", "press_s: 1.0, check: slip}", "slip.yaml")
-    ep = run_tree(path, seed=0, max_sim_s=60.0, tactile="placeholder")
+    ep = run_tree(TREES / "cable_routing.yaml", seed=0, max_sim_s=60.0, tactile="placeholder")
     place = _place_node(ep)
     assert place.method == "side_force"
     assert place.attempt_log, "the side move ran"

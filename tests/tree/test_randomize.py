@@ -157,7 +157,7 @@ def test_cable_routing_distribution_is_valid_and_varied():
         yaw = tf.scene.fixture("clip_b").yaw_rad
         d = place.params["slot_direction"]
         assert math.atan2(d[1], d[0]) == pytest.approx(yaw, abs=2e-3)
-        assert abs(yaw - 1.36) <= math.radians(3) + 1e-9
+        assert abs(yaw - 1.3309) <= math.radians(3) + 1e-9
         # the grasp guess: clamp offset + its own error (<= 1 cm per axis)
         grasp = next(n for n in tf.root.iterate() if n.skill == "RobustGrasp")
         dx, dy = f["clamp.position_m"]
