@@ -377,7 +377,7 @@ class PlaceOnFixture(ControlledSkill):
         status = self._verdict_slip()
         if status == Status.SUCCESS and self.params["lower_after_check"] and self.lifted_m > 0:
             self.verdict = status
-            here = self.ctl.grip_point_w.copy()
+            here = self._grip_point_w()
             self.lines = [Line(here, self.press_w, 0.5 * self.params["speed_m_s"])]
             self._next("lower")
             return Status.RUNNING
@@ -386,13 +386,18 @@ class PlaceOnFixture(ControlledSkill):
             return status
         self.attempt_log.append((0.0, float(self.slide_mm or 0.0)))
         self.attempt += 1
-        here = self.ctl.grip_point_w.copy()
+        here = self._grip_point_w()
         self.lines = [Line(here, self.press_w, 0.5 * self.params["speed_m_s"])]
         self.k = 0
         self.pulled = False
         self.line_before_mm, self.slide_mm, self.lifted_m = None, None, 0.0
         self._next("retry")
         return Status.RUNNING
+
+    def _grip_point_w(self) -> np.ndarray:
+        """The commanded grip point (W, m); the press point before any command."""
+        g = self.ctl.grip_point_w
+        return np.array(self.press_w if g is None else g, dtype=float)
 
     def _retreat_w(self) -> np.ndarray:
         """End of the retreat lift (W, m): ``retreat_m`` above the current press point."""
