@@ -43,6 +43,8 @@ from skills.controller import CENTRE_IN_TIP
 CHECK_S = 1.6
 #: Hold (s) after the retreat lift before the slip check reads the shear (a fresh frame).
 SLIP_SETTLE_S = 0.3
+#: Least contact points (subsampled) on each pad for the slip check's contact position.
+SLIDE_MIN_POINTS = 20
 
 
 @register_skill
@@ -404,13 +406,16 @@ class PlaceOnFixture(ControlledSkill):
         return None if r is None else r.estimate
 
     def _line_along_mm(self) -> float | None:
-        """Position of the cable's contact line along the fingers (sensor 0's y where the
-        fitted axis crosses x = 0, mm; smaller = nearer the fingertips), None without a good
-        estimate."""
+        """Position of the cable's contact along the fingers (mm): the mean sensor-0 y of the
+        contact points of both pads (sensor 0's frame; smaller = nearer the fingertips);
+        None unless both pads have at least SLIDE_MIN_POINTS. Not the fitted line, which a
+        taut rope's contact often fails ("not elongated") while both pads still hold it."""
         e = self._estimate()
-        if e is None or not e.good_contact or e.pose is None:
+        p0 = None if e is None else e.points0_m
+        p1 = None if e is None else e.points1_in_0_m
+        if p0 is None or p1 is None or min(len(p0), len(p1)) < SLIDE_MIN_POINTS:
             return None
-        return float(e.pose[1]) * 1e3
+        return float(np.mean(np.concatenate([p0[:, 1], p1[:, 1]]))) * 1e3
 
     def _shear_along_mm(self) -> float | None:
         """Mean marker shear along the fingers (sensor y, mm) over the pads in contact."""
@@ -434,7 +439,7 @@ class PlaceOnFixture(ControlledSkill):
         prm = self.params
         if self.line_before_mm is None:
             self.feedback_message = ("cable not seated: no cable in the grasp at the press "
-                                     "point (no good tactile contact)")
+                                     "point (tactile contact on both pads: none)")
             return Status.FAILURE
         self.shear_mm = (self.shear_mm[0], self._shear_along_mm())
         lim = prm["check_slide_mm"]
@@ -445,8 +450,8 @@ class PlaceOnFixture(ControlledSkill):
             return Status.SUCCESS
         if self._line_along_mm() is None:
             self.feedback_message = ("cable not seated: the cable left the grasp during the "
-                                     f"{self.lifted_m * 1e3:.0f} mm lift (no good tactile "
-                                     "contact)")
+                                     f"{self.lifted_m * 1e3:.0f} mm lift (no tactile "
+                                     "contact on both pads)")
             return Status.FAILURE
         slid = "no" if self.slide_mm is None else f"{self.slide_mm:.1f} mm"
         self.feedback_message = (
