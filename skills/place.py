@@ -8,11 +8,12 @@ orientation (the following's R_adjust would tilt them onto the clip).
 Seat check (``check``), never ground truth:
 
 - ``slip`` (default): lift up to ``retreat_m`` with the grip lowered to ``check_grip_n``
-  and follow the cable's contact line along the fingers (tactile estimate). A cable seated
-  in the clip 3 cm away is held down and slides through the lightened grasp towards the
-  fingertips: ``check_slide_mm`` of slide is "seated" and stops the lift (further on, a
-  held cable slides out of the grasp); a cable lying on the clip or free comes up with the
-  fingers. No good tactile contact at the press point means the cable is not in the grasp.
+  and follow the cable's contact position along the fingers (mean of both pads' tactile
+  contact points). A cable seated in the clip 3 cm away is held down and slides through the
+  lightened grasp towards the fingertips: ``check_slide_mm`` of slide is "seated" and stops
+  the lift (further on, a held cable slides out of the grasp); a cable lying on the clip or
+  free comes up with the fingers. No contact on both pads at the press point means the
+  cable is not in the grasp.
   Independent of the cable's bending stiffness (the side force below is not: a seated rope
   reads 0.07 N, a seated soft tube 0.07-0.48 N).
 - ``side_force`` (used when the sensors never reported contact, e.g. blank frames):
@@ -41,7 +42,8 @@ from skills.controller import CENTRE_IN_TIP
 
 #: Duration (s) of the seat check's side move (out and back).
 CHECK_S = 1.6
-#: Hold (s) after the retreat lift before the slip check reads the shear (a fresh frame).
+#: Hold (s) after the retreat lift before the slip check's last reading (a fresh frame);
+#: also the window at the press's end in which the contact position before the lift is read.
 SLIP_SETTLE_S = 0.3
 #: Least contact points (subsampled) on each pad for the slip check's contact position.
 SLIDE_MIN_POINTS = 20
@@ -60,8 +62,8 @@ class PlaceOnFixture(ControlledSkill):
             "optionally draw pull_m along the slot and back (pull_return); "
             "then check the seat by sensing (check): slip = lift up to retreat_m with the "
             "grip lowered to check_grip_n; a seated cable is held down by the clip and its "
-            "tactile contact line slides check_slide_mm towards the fingertips (the lift "
-            "stops there); side_force (without tactile contact) "
+            "tactile contact position slides check_slide_mm towards the fingertips (the "
+            "lift stops there); side_force (without tactile contact) "
             "= move check_m to the side of the slot and back, "
             "a seated cable holds the fingers back (force from the servo deflections); less "
             "than check_min_n is 'not seated': lift retry_lift_m, shift the press point across the "
@@ -91,14 +93,15 @@ class PlaceOnFixture(ControlledSkill):
                   doc="downward force added at the gel centres while lowering and pressing "
                       "(eq. 2, split over the two fingers)"),
             Param("check", "str", default="slip", choices=("slip", "side_force", "none"),
-                  doc="seat check: slip (default) = the tactile contact line's slide along "
-                      "the fingers during the retreat lift (a seated cable is held down by "
+                  doc="seat check: slip (default) = the tactile contact position's slide "
+                      "along the fingers during the retreat lift (a seated cable is held down by "
                       "the clip and slides towards the fingertips; side_force when the "
                       "sensors never reported contact, e.g. blank frames); side_force = the "
                       "servo-force side move (misses seated soft cables: docs/skills.md); none"),
             Param("check_slide_mm", "float", unit="mm", default=2.0, min=0.1, max=10.0,
-                  doc="slip check: seated when the cable's contact line (tactile estimate, "
-                      "along the fingers) slides at least this far towards the fingertips "
+                  doc="slip check: seated when the cable's tactile contact position (mean "
+                      "of both pads' points, along the fingers) slides at least this far "
+                      "towards the fingertips "
                       "during the lift; the lift stops there (a held cable would otherwise "
                       "slide out of the grasp)"),
             Param("lower_after_check", "bool", default=False,
@@ -183,13 +186,14 @@ class PlaceOnFixture(ControlledSkill):
         if method == "side_force" and prm["check_m"] <= 0.0:
             method = "none"
         self.method = method
-        #: slip check: the contact line's position along the fingers (sensor 0's y, mm) at
-        #: the press's end, its slide towards the fingertips during the lift (mm), the lift
-        #: done when it was read (m), and the marker shear along the fingers (mm) before/after
+        #: slip check: the contact position along the fingers (sensor 0's y, mm) at the
+        #: press's end, its slide towards the fingertips during the lift (mm), and the lift
+        #: done when it was read (m)
         self.line_before_mm: float | None = None
         self.slide_mm: float | None = None
         self.lifted_m = 0.0
-        self.shear_mm: tuple[float | None, float | None] = (None, None)
+        #: (estimate, its contact position) of the last estimate read: once per new frame
+        self._line_of: tuple[object, float | None] = (None, None)
 
     def _press_offsets(self, q: np.ndarray, force_n: float) -> np.ndarray:
         """``q`` (14,) with eq. (2) finger offsets for ``force_n`` (N) straight down in W,
@@ -261,7 +265,7 @@ class PlaceOnFixture(ControlledSkill):
             if self.method == "slip":
                 ctl.tactile()   # keep the estimate fresh for the reading at the press's end
                 if t >= prm["press_s"] - SLIP_SETTLE_S:
-                    # the contact line's position: the newest good estimate near the end
+                    # the contact position: the newest one with both pads in contact
                     y = self._line_along_mm()
                     if y is not None:
                         self.line_before_mm = y
@@ -274,8 +278,6 @@ class PlaceOnFixture(ControlledSkill):
                     self.line_before_mm = None   # read again at the end of the next press
                     self._next("pull")
                     return Status.RUNNING
-                if self.method == "slip":
-                    self.shear_mm = (self._shear_along_mm(), None)
                 self._next("check" if self.method == "side_force" else "retreat")
             return Status.RUNNING
         if self.phase == "pull":
@@ -339,7 +341,7 @@ class PlaceOnFixture(ControlledSkill):
             self._next("retry")
             return Status.RUNNING
         if self.phase == "retreat":
-            # straight up (no press force); the slip check follows the contact line meanwhile
+            # straight up (no press force); the slip check follows the contact meanwhile
             # and stops the lift once a held cable has slid check_slide_mm
             if self.method == "slip" and self.line_before_mm is None:
                 return self._after_slip()   # no cable in the grasp at the press point
@@ -379,60 +381,50 @@ class PlaceOnFixture(ControlledSkill):
         status = self._verdict_slip()
         if status == Status.SUCCESS and self.params["lower_after_check"] and self.lifted_m > 0:
             self.verdict = status
-            here = self._grip_point_w()
-            self.lines = [Line(here, self.press_w, 0.5 * self.params["speed_m_s"])]
-            self._next("lower")
+            self._back_to_press("lower")
             return Status.RUNNING
         held = self.line_before_mm is not None and self._line_along_mm() is not None
         if status == Status.SUCCESS or not held or self.attempt + 1 >= self.params["attempts"]:
             return status
         self.attempt_log.append((0.0, float(self.slide_mm or 0.0)))
         self.attempt += 1
-        here = self._grip_point_w()
-        self.lines = [Line(here, self.press_w, 0.5 * self.params["speed_m_s"])]
-        self.k = 0
         self.pulled = False
         self.line_before_mm, self.slide_mm, self.lifted_m = None, None, 0.0
-        self._next("retry")
+        self._back_to_press("retry")
         return Status.RUNNING
 
-    def _grip_point_w(self) -> np.ndarray:
-        """The commanded grip point (W, m); the press point before any command."""
+    def _back_to_press(self, phase: str) -> None:
+        """Start ``phase`` along one line from the commanded grip point (the press point
+        before any command) down to the press point, at half the carry speed."""
         g = self.ctl.grip_point_w
-        return np.array(self.press_w if g is None else g, dtype=float)
+        here = np.array(self.press_w if g is None else g, dtype=float)
+        self.lines = [Line(here, self.press_w, 0.5 * self.params["speed_m_s"])]
+        self.k = 0
+        self._next(phase)
 
     def _retreat_w(self) -> np.ndarray:
         """End of the retreat lift (W, m): ``retreat_m`` above the current press point."""
         return self.press_w + np.array([0.0, 0.0, self.params["retreat_m"]])
-
-    def _estimate(self):
-        """The newest tactile estimate (no new estimator run), or None."""
-        r = self.ctl.tactile(run_estimator=False)
-        return None if r is None else r.estimate
 
     def _line_along_mm(self) -> float | None:
         """Position of the cable's contact along the fingers (mm): the mean sensor-0 y of the
         contact points of both pads (sensor 0's frame; smaller = nearer the fingertips);
         None unless both pads have at least SLIDE_MIN_POINTS. Not the fitted line, which a
         taut rope's contact often fails ("not elongated") while both pads still hold it."""
-        e = self._estimate()
+        r = self.ctl.tactile(run_estimator=False)   # the newest estimate, not a new one
+        e = None if r is None else r.estimate
+        if e is self._line_of[0]:
+            return self._line_of[1]
         p0 = None if e is None else e.points0_m
         p1 = None if e is None else e.points1_in_0_m
-        if p0 is None or p1 is None or min(len(p0), len(p1)) < SLIDE_MIN_POINTS:
-            return None
-        return float(np.mean(np.concatenate([p0[:, 1], p1[:, 1]]))) * 1e3
-
-    def _shear_along_mm(self) -> float | None:
-        """Mean marker shear along the fingers (sensor y, mm) over the pads in contact."""
-        e = self._estimate()
-        if e is None:
-            return None
-        ys = [float(v[1]) for v, n in zip(e.shear_mm, e.n_points, strict=True)
-              if v is not None and n > 0]
-        return float(np.mean(ys)) if ys else None
+        y = None
+        if p0 is not None and p1 is not None and min(len(p0), len(p1)) >= SLIDE_MIN_POINTS:
+            y = float(np.mean(np.concatenate([p0[:, 1], p1[:, 1]]))) * 1e3
+        self._line_of = (e, y)
+        return y
 
     def _slid(self) -> bool:
-        """True (and ``slide_mm`` set) once the contact line has slid ``check_slide_mm``
+        """True (and ``slide_mm`` set) once the contact has slid ``check_slide_mm``
         towards the fingertips since the press."""
         y = self._line_along_mm()
         if y is None or self.line_before_mm is None:
@@ -446,7 +438,6 @@ class PlaceOnFixture(ControlledSkill):
             self.feedback_message = ("cable not seated: no cable in the grasp at the press "
                                      "point (tactile contact on both pads: none)")
             return Status.FAILURE
-        self.shear_mm = (self.shear_mm[0], self._shear_along_mm())
         lim = prm["check_slide_mm"]
         if self.slide_mm is not None and self.slide_mm >= lim:
             self.feedback_message = (
