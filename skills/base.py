@@ -14,8 +14,11 @@ class ControlledSkill(Skill):
     """A skill that drives the robot through the backend's shared :class:`ArmHandController`.
 
     ``self.ctl`` is set in ``initialise``; ``self.t0_s`` is the backend time of activation.
-    ``terminate`` keeps the hand safe: it re-sends the held grasp (the fingers keep their
-    grip force, the arm stops at its target), unless the subclass overrides ``safe_stop``.
+    A skill with the input port ``grasp_in`` (:mod:`skills.held_grasp`) takes the held grasp
+    from it before ``start``; one with the output port ``grasp_out`` writes the grasp it
+    leaves when it ends (any status). ``terminate`` keeps the hand safe: it re-sends the
+    held grasp (the fingers keep their grip force, the arm stops at its target), unless the
+    subclass overrides ``safe_stop``.
     """
 
     ctl: ArmHandController
@@ -26,7 +29,20 @@ class ControlledSkill(Skill):
         self.ctl = controller_for(self.backend)
         self.t0_s = self.backend.time_s()
         self.feedback_message = ""
+        self._take_grasp()
         self.start()
+
+    def _take_grasp(self) -> None:
+        port = self.SPEC.port("grasp_in")
+        if port is None:
+            return
+        grasp = self.optional_input("grasp_in")
+        if grasp is not None:
+            self.ctl.take_grasp(grasp)
+        elif port.required:
+            raise ConfigError(f"skill {self.name}: no held grasp on its port grasp_in (key "
+                              f"{self._get_blackboard_key('grasp_in')}): the skill that makes "
+                              f"one has not run before it")
 
     def start(self) -> None:
         """Subclass hook called at activation."""
@@ -43,8 +59,12 @@ class ControlledSkill(Skill):
         return self.backend.time_s() - self.t0_s
 
     def terminate(self, new_status: py_trees.common.Status) -> None:
-        if getattr(self, "ctl", None) is not None and new_status == py_trees.common.Status.INVALID:
+        if getattr(self, "ctl", None) is None:
+            return
+        if new_status == py_trees.common.Status.INVALID:
             self.safe_stop()
+        if self.SPEC.port("grasp_out") is not None:
+            self._set_output("grasp_out", self.ctl.held_grasp())
 
     def safe_stop(self) -> None:
         """Leave the hand safe when interrupted: stop the arm and hold the current grasp."""

@@ -9,6 +9,7 @@ from routing.errors import ConfigError
 from routing.ik.experiments import INITIAL_Q_RAD
 from routing.tree.registry import Param, SkillSpec, register_skill
 from skills.base import ControlledSkill, Line
+from skills.held_grasp import GRASP_IN_OPTIONAL, GRASP_OUT
 
 #: Named joint configurations (ROBOT_JOINT_NAMES order, rad).
 NAMED_Q_RAD: dict[str, np.ndarray] = {"home": np.asarray(INITIAL_Q_RAD, dtype=float)}
@@ -33,6 +34,8 @@ class MoveTo(ControlledSkill):
             Param("duration_s", "float", unit="s", default=2.0, min=0.1, max=30.0,
                   doc="joint interpolation time (named poses)"),
         ),
+        inputs=(GRASP_IN_OPTIONAL,),
+        outputs=(GRASP_OUT,),
     )
 
     def start(self) -> None:
@@ -109,6 +112,8 @@ class OpenHand(ControlledSkill):
             Param("duration_s", "float", unit="s", default=0.5, min=0.05, max=10.0,
                   doc="opening time"),
         ),
+        inputs=(GRASP_IN_OPTIONAL,),
+        outputs=(GRASP_OUT,),
     )
 
     def start(self) -> None:
@@ -132,6 +137,7 @@ class Wait(ControlledSkill):
         doc="Keep sending the held grasp for duration_s.",
         params=(Param("duration_s", "float", unit="s", default=0.5, min=0.0, max=600.0,
                       doc="time to wait"),),
+        inputs=(GRASP_IN_OPTIONAL,),
     )
 
     def update(self) -> Status:

@@ -2,7 +2,9 @@
 
 One :class:`ArmHandController` exists per backend (:func:`controller_for`); every skill of a
 tree uses the same one, so that the IK warm start, the commanded targets and the tactile
-estimator's warm start carry over from skill to skill.
+estimator's warm start carry over from skill to skill. The grasp itself passes from skill to
+skill through ports (:mod:`skills.held_grasp`): a skill takes it with :meth:`take_grasp`
+when it starts and leaves it with :meth:`held_grasp` when it ends.
 
 Per control cycle a skill builds IK objectives (e.g. :meth:`ArmHandController.v_objectives`),
 calls :meth:`ArmHandController.solve` (one warm-started "fast" IK solve, ~1 ms) and
@@ -50,6 +52,7 @@ from routing.ik import (
 from routing.ik.experiments import INITIAL_Q_RAD, V_SHAPE_POINT_IN_TIP
 from routing.tactile import TactileEstimate, TactileEstimator
 from routing.telemetry import telemetry_for
+from skills.held_grasp import HeldGrasp
 
 #: Bottom point of each tip used for the V (tip frame, m): 12 mm below the sensor centre.
 V_POINT_IN_TIP = np.asarray(V_SHAPE_POINT_IN_TIP, dtype=float)
@@ -105,9 +108,9 @@ class ArmHandController:
         self.mode = "v"
         #: where the grip force acts in the V (tip frame, m)
         self.v_force_point = V_POINT_IN_TIP.copy()
-        #: the held grasp, shared by the skills: H orientation in W, grip point in W (the
-        #: bottoms in "v", the gel centres' midpoint in "parallel"), gripping angle, gap,
-        #: R_adjust angles (rad)
+        #: the held grasp: H orientation in W, grip point in W (the bottoms in "v", the gel
+        #: centres' midpoint in "parallel"), gripping angle, gap, R_adjust angles (rad); the
+        #: skills pass it on through their grasp ports (:meth:`held_grasp`, :meth:`take_grasp`)
         self.hand_rot_w = np.eye(3)
         self.grip_point_w: np.ndarray | None = None
         self.theta_rad = 0.0
@@ -372,6 +375,23 @@ class ArmHandController:
             self.command_v(self.grip_point_w, self.theta_rad)
         else:
             self.command_parallel(self.grip_point_w, self.gap_m)
+
+    def held_grasp(self) -> HeldGrasp:
+        """The grasp held now, as the record the next skill takes (a copy)."""
+        return HeldGrasp(self.mode, self.grip_point_w, self.hand_rot_w, self.theta_rad,
+                         self.gap_m, self.rx_rad, self.rz_rad, self.f_grip_n)
+
+    def take_grasp(self, grasp: HeldGrasp) -> None:
+        """Continue ``grasp`` (from the skill before): the held grasp becomes it; nothing is
+        commanded until the skill does."""
+        self.mode = grasp.mode
+        self.grip_point_w = None if grasp.grip_point_w is None else grasp.grip_point_w.copy()
+        self.hand_rot_w = grasp.hand_rot_w.copy()
+        self.theta_rad = grasp.theta_rad
+        self.gap_m = grasp.gap_m
+        self.rx_rad = grasp.rx_rad
+        self.rz_rad = grasp.rz_rad
+        self.f_grip_n = grasp.f_grip_n
 
     def centre_w(self, q_rad: np.ndarray | None = None) -> np.ndarray:
         """Midpoint of the two gel centres in W (m) at ``q_rad`` (default: measured)."""

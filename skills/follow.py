@@ -24,6 +24,7 @@ from routing.backend import INDEX_TIP_FRAME
 from routing.geometry import rot_z
 from routing.tree.registry import Param, Port, SkillSpec, register_skill
 from skills.base import ControlledSkill, unit
+from skills.held_grasp import GRASP_IN, GRASP_OUT
 
 _TH_MIN = np.deg2rad(15.0)
 _TH_MAX = np.deg2rad(50.0)
@@ -104,10 +105,11 @@ class FollowWhileHolding(ControlledSkill):
                   doc="gripping angle; 0 = keep the current one (from ParallelToV)"),
             *_FEEDBACK_PARAMS,
         ),
-        inputs=(Port("direction_in", "vector", required=False,
+        inputs=(GRASP_IN, Port("direction_in", "vector", required=False,
                      doc="following direction in W (overrides the parameter)"),),
         outputs=(Port("followed_m", "float", unit="m", doc="distance moved by the hand"),
-                 Port("theta_out_deg", "float", unit="deg", doc="gripping angle at the end")),
+                 Port("theta_out_deg", "float", unit="deg", doc="gripping angle at the end"),
+                 GRASP_OUT),
     )
 
     def start(self) -> None:
@@ -181,7 +183,7 @@ class ShapeFollow(ControlledSkill):
             Param("max_time_s", "float", unit="s", default=120.0, min=1.0, max=3600.0,
                   doc="FAILURE after this long"),
         ),
-        outputs=(Port("followed_m", "float", unit="m", doc="path length moved"),),
+        outputs=(Port("followed_m", "float", unit="m", doc="path length moved"), GRASP_OUT),
     )
 
     def start(self) -> None:

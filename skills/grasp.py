@@ -17,6 +17,7 @@ from py_trees.common import Status
 from routing.tree.registry import Param, Port, SkillSpec, register_skill
 from skills.base import ControlledSkill, Line
 from skills.controller import CENTRE_IN_TIP, V_POINT_IN_TIP
+from skills.held_grasp import GRASP_IN, GRASP_OUT
 
 
 @register_skill
@@ -59,7 +60,7 @@ class RobustGrasp(ControlledSkill):
         inputs=(Port("point", "vector", unit="m", required=False,
                      doc="guessed cable point in W (overrides point_m)"),),
         outputs=(Port("grasp_point", "vector", unit="m", doc="re-centred grasp point in W"),
-                 Port("gap_m", "float", unit="m", doc="gel gap after closing")),
+                 Port("gap_m", "float", unit="m", doc="gel gap after closing"), GRASP_OUT),
     )
 
     def start(self) -> None:
@@ -164,7 +165,8 @@ class ParallelToV(ControlledSkill):
                   doc="grip force (at the gel centres while the bottoms close, then at the "
                       "bottoms)"),
         ),
-        outputs=(Port("theta_deg", "float", unit="deg", doc="initial gripping angle"),),
+        inputs=(GRASP_IN,),
+        outputs=(Port("theta_deg", "float", unit="deg", doc="initial gripping angle"), GRASP_OUT),
     )
 
     def start(self) -> None:
@@ -303,7 +305,9 @@ class VToParallel(ControlledSkill):
             Param("cable_diameter_m", "float", unit="m", default=0.004, min=0.0005, max=0.03,
                   doc="cable diameter, to find its height in the V"),
         ),
-        outputs=(Port("grasp_point", "vector", unit="m", doc="rigid grasp point (gel centres) in W"),),
+        inputs=(GRASP_IN,),
+        outputs=(Port("grasp_point", "vector", unit="m", doc="rigid grasp point (gel centres) in W"),
+                 GRASP_OUT),
     )
 
     def start(self) -> None:

@@ -39,6 +39,7 @@ from routing.geometry import rot_x, rot_z
 from routing.tree.registry import Param, SkillSpec, register_skill
 from skills.base import ControlledSkill, Line
 from skills.controller import CENTRE_IN_TIP
+from skills.held_grasp import GRASP_IN, GRASP_OUT
 
 #: Duration (s) of the seat check's side move (out and back).
 CHECK_S = 1.6
@@ -144,6 +145,8 @@ class PlaceOnFixture(ControlledSkill):
                       "cable slack again, so that the seat check's lift reads the clip, not "
                       "the tension of the draw)"),
         ),
+        inputs=(GRASP_IN,),
+        outputs=(GRASP_OUT,),
     )
 
     def start(self) -> None:

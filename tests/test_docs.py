@@ -4,7 +4,8 @@ An example is a fenced ``yaml`` block. It is checked as what it shows:
 
 - a whole tree file (it has ``tree:``), or a file the page names in its first line
   (``# follow_and_place.yaml``: written next to the others so that includes find it);
-- a node (its first key is a node keyword or ``include``): put under ``tree:``;
+- a node (its first key is a node keyword or ``include``): put under ``tree:``, after a
+  RobustGrasp (a node of a tree that has grasped the cable);
 - top-level sections (``scene:``, ``success:``, ``run:``, ``data:``, ``blackboard:``, ...):
   completed with a one-skill tree;
 - a hardware file (``arm:``, ``hand:``, ``tactile:``): read by ``HardwareConfig.load``.
@@ -66,7 +67,10 @@ def _as_tree_file(body: str) -> str | None:
     if "tree" in data:
         return body
     if keys[0] in CONSTRUCTS or keys[0] == "include":
-        return "tree:\n" + textwrap.indent(body, "  ")
+        # a node of a larger tree, after the cable was grasped (skills that continue the
+        # held grasp need a skill that makes one before them)
+        node = textwrap.indent(body, "      ")
+        return "tree:\n  sequence:\n    - skill: RobustGrasp\n    - " + node[6:]
     if set(keys) <= TOP_LEVEL:
         return body + "\ntree: {skill: Wait}\n"
     return None

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from routing.errors import ConfigError, RoutingError, choices
 from routing.outpaths import make_parent, prepare_out_dir, prepare_out_file
+from routing.tree.registry import get_skill
 
 SHOW_FORMATS = ("ascii", "dot", "png")
 #: Largest tree drawn as a png (matplotlib's figure grows with the leaves: 1.9 in each).
@@ -80,7 +81,12 @@ def ascii_tree(tf) -> str:
             if n.params:
                 text += " (" + ", ".join(f"{k}={_short(v)}" for k, v in n.params.items()) + ")"
             if n.ports:
-                text += "  " + ", ".join(f"{p}<->{k}" for p, k in n.ports.items())
+                # inputs read from the key (key -> port), outputs write it (port -> key)
+                spec = getattr(get_skill(n.skill), "SPEC", None)
+                outputs = {p.name for p in spec.outputs} if spec is not None else set()
+                ins = [f"{k} -> {p}" for p, k in n.ports.items() if p not in outputs]
+                outs = [f"{p} -> {k}" for p, k in n.ports.items() if p in outputs]
+                text += "  " + ", ".join(ins + outs)
             return text
         args = {k: v for k, v in n.args.items() if k != "explicit_name"}
         kw = n.keyword

@@ -25,6 +25,9 @@ def _jsonable(v: Any) -> Any:
         return str(v)
     if v is None or isinstance(v, (bool, int, float, str)):
         return v
+    to_dict = getattr(v, "to_dict", None)  # records on the blackboard (e.g. a held grasp)
+    if callable(to_dict):
+        return _jsonable(to_dict())
     return repr(v)
 
 

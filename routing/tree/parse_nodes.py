@@ -38,6 +38,19 @@ from routing.tree.schema import (
 from routing.tree.yamlsafe import Mark, YMap, YNode, YScalar, YSeq, cut
 
 
+def _makers(key: str) -> list[str]:
+    """Registered skills that write the tree-wide record ``key`` without needing one."""
+    out = []
+    for name, cls in registered_skills().items():
+        spec = cls.SPEC
+        writes = any(p.default_key == key for p in spec.outputs)
+        needs = any(p.default_key == key and p.required and p.default is None
+                    for p in spec.inputs)
+        if writes and not needs:
+            out.append(name)
+    return out
+
+
 class NodeParser:
     """Parsing of the nodes of a tree; the state (files, includes, scene) is the parser's."""
 
@@ -46,6 +59,7 @@ class NodeParser:
         roots: tuple[Path, ...]
         readers: Any
         writers: Any
+        record_flow: Any
         chain_of: Any
         include_ids: Any
         key_of: Any
@@ -279,10 +293,25 @@ class NodeParser:
                                          f"{ir.path}.{k} ({port.kind})",
                                          port.required and port.default is None))
         for port in spec.inputs:
-            if port.name not in ports and port.required and port.default is None:
+            needed = port.required and port.default is None
+            if port.name not in ports and port.default_key:
+                ports[port.name] = "/" + port.default_key
+                if needed:  # an optional one takes the record when there is one, else None
+                    who = (f"{ir.path}.{port.name} ({port.kind}: {port.doc}; skills that make "
+                           f"one: {', '.join(_makers(port.default_key)) or 'none registered'})")
+                    self.readers.append((ports[port.name], port.data_type, sk.mark, who, True))
+                    self.record_flow.append((ports[port.name], (sk.mark, who)))
+            elif port.name not in ports and needed:
                 raise _err(sk.mark, f"input port {port.name!r} of skill {spec.name} is not "
                                     f"connected ({port.kind}: {port.doc}); add ports: "
                                     f"{{{port.name}: '{{some_key}}'}}")
+        for port in spec.outputs:
+            if port.name not in ports and port.default_key:
+                # a shared record (e.g. the held grasp): the tree-wide key
+                ports[port.name] = "/" + port.default_key
+                self.writers.setdefault(ports[port.name], []).append(
+                    (port.data_type, f"{ir.path}.{port.name} ({port.kind})"))
+                self.record_flow.append((ports[port.name], None))
         ir.ports = ports
 
     def include(self, m: YMap, ir: IRNode, ctx: _Ctx, parent_path: str) -> IRNode:

@@ -61,6 +61,9 @@ class TreeParser(NodeParser):
         self.notes: list[str] = []
         self.writers: dict[str, list[tuple[Any, str]]] = {}  # key -> [(data_type, who)]
         self.readers: list[tuple[str, Any, Mark, str, bool]] = []  # key, type, mark, who, required
+        #: tree-wide records (ports' default_key) in document order: (key, None) for a
+        #: writer, (key, (mark, who)) for a required reader, which needs a writer before it
+        self.record_flow: list[tuple[str, tuple[Mark, str] | None]] = []
         self.blackboard_init: dict[str, Any] = {}
         self.files: list[Path] = []
         self.include_ids: set[str] = set()
@@ -324,7 +327,22 @@ class TreeParser(NodeParser):
                 raise IncludeChainError(str(exc), [*chain, file]) from None
             raise
 
+    def _check_record_flow(self) -> None:
+        written = {k for k, ws in self.writers.items() if any(w.startswith("blackboard:")
+                                                                for _, w in ws)}
+        for key, reader in self.record_flow:
+            if reader is None:
+                written.add(key)
+            elif key in written:
+                continue
+            elif key in self.writers:
+                mark, who = reader
+                raise _err(mark, f"{who} reads {{{key.lstrip('/')}}} before any node of the tree "
+                                 f"writes it (written only by "
+                                 f"{', '.join(w for _, w in self.writers[key])}, later)")
+
     def _check_keys(self) -> None:
+        self._check_record_flow()
         # one writer per (key, type) is enough to compare with: linear in readers + writers
         by_type: dict[str, dict[Any, str]] = {}
         for key, ws in self.writers.items():

@@ -77,6 +77,25 @@ _PORT_TYPES: dict[str, Any] = {
     "any": object,
 }
 
+#: Kinds only ports take (records that skills pass to each other), by name: (type, text).
+PORT_KINDS: dict[str, tuple[type, str]] = {}
+
+
+def register_port_kind(kind: str, data_type: type, text: str) -> None:
+    """Let ports carry ``data_type`` under the kind name ``kind`` (``text`` says what it is).
+
+    For records a skill package passes between its skills (e.g. the held grasp); registering
+    the same kind again with the same type is a no-op.
+    """
+    if not kind.isidentifier() or kind in KINDS:
+        raise ConfigError(f"port kind {kind!r}: expected a new identifier (not one of "
+                          f"{', '.join(KINDS)})")
+    old = PORT_KINDS.get(kind)
+    if old is not None and old[0] is not data_type:
+        raise ConfigError(f"port kind {kind!r} is registered twice: {old[0].__qualname__} and "
+                          f"{data_type.__qualname__}")
+    PORT_KINDS[kind] = (data_type, text)
+
 
 def _cut(value: Any, limit: int = 80) -> str:
     text = repr(value)
@@ -283,10 +302,14 @@ class Param:
 
 @dataclass(frozen=True)
 class Port:
-    """One blackboard port of a skill: ``kind`` as for :class:`Param` ("any" for anything).
+    """One blackboard port of a skill: ``kind`` as for :class:`Param` ("any" for anything)
+    or one of :data:`PORT_KINDS`.
 
     Input ports without a default are required: the tree must connect them to a key that
     something writes. ``default`` is used when an optional input has no data.
+    ``default_key``: the absolute blackboard key (without the leading "/") the port is
+    connected to when the tree does not map it, shared by the whole tree and its includes
+    (e.g. "held_grasp": what one skill leaves held the next one takes).
     """
 
     name: str
@@ -295,9 +318,12 @@ class Port:
     doc: str = ""
     required: bool = True
     default: Any = None
+    default_key: str = ""
 
     @property
     def data_type(self) -> Any:
+        if self.kind in PORT_KINDS:
+            return PORT_KINDS[self.kind][0]
         return _PORT_TYPES[self.kind]
 
     def info(self) -> PortInformation:
@@ -334,13 +360,24 @@ class SkillSpec:
         dup = {n for n in names if names.count(n) > 1}
         if dup:
             raise ConfigError(f"{where}: names used twice among params/ports: {sorted(dup)}")
-        for item in self.params + self.inputs + self.outputs:
-            if item.kind not in KINDS:
-                raise ConfigError(f"{where}: {item.name}: unknown kind {item.kind!r}; {choices(KINDS)}")
-            if not known_unit(item.unit):
+        for param in self.params:
+            if param.kind not in KINDS:
+                raise ConfigError(f"{where}: {param.name}: unknown kind {param.kind!r}; "
+                                  f"{choices(KINDS)}")
+        for port in self.inputs + self.outputs:
+            if port.kind not in KINDS and port.kind not in PORT_KINDS:
+                raise ConfigError(f"{where}: port {port.name}: unknown kind {port.kind!r}; "
+                                  f"{choices([*KINDS, *PORT_KINDS])}")
+            if port.default_key and not port.default_key.isidentifier():
+                raise ConfigError(f"{where}: port {port.name}: default_key must be a key name "
+                                  f"(letters, digits, _), got {port.default_key!r}")
+        items: tuple[Param | Port, ...] = (*self.params, *self.inputs, *self.outputs)
+        for entry in items:
+            if not known_unit(entry.unit):
                 from routing.tree.units import DIMENSIONS
                 units = [u for d in DIMENSIONS.values() for u in d]
-                raise ConfigError(f"{where}: {item.name}: unknown unit {item.unit!r}; {choices(units)}")
+                raise ConfigError(f"{where}: {entry.name}: unknown unit {entry.unit!r}; "
+                                  f"{choices(units)}")
         for p in self.params:
             if p.default is not None:
                 p.coerce(p.default, f"{where}: default of {p.name}")
@@ -386,7 +423,8 @@ class SkillSpec:
                 req = "required" if (port.required and port.default is None and label == "inputs") \
                     else "optional"
                 unit = f" [{port.unit}]" if port.unit else ""
-                lines.append(f"    {port.name}: {port.kind}{unit}  ({req})  {port.doc}")
+                key = f"; key {{{port.default_key}}} unless mapped" if port.default_key else ""
+                lines.append(f"    {port.name}: {port.kind}{unit}  ({req}{key})  {port.doc}")
         return "\n".join(line for line in lines if line != "")
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import py_trees
 import pytest
 from py_trees.common import Status
 
@@ -65,6 +66,12 @@ def test_parallel_to_v_then_rigid_grasp_holds_the_cable(tmp_path):
     b, gt = ep.bundle.backend, ep.bundle.ground_truth
     ctl = controller_for(b)
     assert ctl.mode == "parallel" and ctl.f_grip_n == pytest.approx(1.2)  # f_rigid_n default
+    # the grasp the skills passed on through their ports: VToParallel's record on the
+    # tree-wide key is the rigid grasp the controller holds
+    held = py_trees.blackboard.Blackboard.get("/held_grasp")
+    assert held.mode == "parallel" and held.f_grip_n == pytest.approx(1.2)
+    assert np.allclose(held.grip_point_w, ctl.grip_point_w)
+    assert held.gap_m == pytest.approx(0.004)  # cable_diameter_m default
     # rigid: carrying the hand 4 cm sideways and back towards the clamp (the cable behind is
     # slack) moves the cable with it; the grasp arc length barely changes
     s0 = gt.grasp_arc_length_m()

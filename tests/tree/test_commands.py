@@ -44,7 +44,7 @@ def test_show_ascii_dot_png(data_dir, tmp_path, capsys):
     lines = out.splitlines()
     assert lines[1] == "[sequence] main memory=True"
     assert "├── [sequence] left memory=True  <- include (namespace /left/)" in lines
-    assert any(line.endswith("WriteValue (value=0.45)  out<->/left/local") for line in lines)
+    assert any(line.endswith("WriteValue (value=0.45)  out -> /left/local") for line in lines)
     code, out, _ = _cli(["show", f, "--format", "dot"], capsys)
     assert code == 0 and out.startswith("digraph")
     assert "main -> left;" in out and "main -> right;" in out

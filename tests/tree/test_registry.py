@@ -188,3 +188,31 @@ def test_load_skills_imports_every_module_of_the_package(tmp_path, monkeypatch):
         assert reg["Wave"].__module__ == "extraskills.wave"
     finally:
         unregister_skill("Wave")
+
+
+def test_record_port_kinds_are_registered_once_and_checked():
+    from routing.tree.registry import PORT_KINDS, register_port_kind
+
+    class Record:
+        pass
+
+    class Other:
+        pass
+
+    register_port_kind("test_record", Record, "a record for this test")
+    try:
+        register_port_kind("test_record", Record, "again: a no-op")
+        with pytest.raises(ConfigError, match="registered twice"):
+            register_port_kind("test_record", Other, "another type")
+        with pytest.raises(ConfigError, match="expected a new identifier"):
+            register_port_kind("float", Other, "a parameter kind")
+        assert Port("r", "test_record").data_type is Record
+        SkillSpec("UsesRecord", outputs=(Port("r", "test_record", default_key="rec"),)).check()
+        with pytest.raises(ConfigError, match="unknown kind 'test_recrod'"):
+            SkillSpec("Typo", outputs=(Port("r", "test_recrod"),)).check()
+        with pytest.raises(ConfigError, match="default_key must be a key name"):
+            SkillSpec("BadKey", outputs=(Port("r", "test_record", default_key="/a b"),)).check()
+        with pytest.raises(ConfigError, match="unknown kind"):  # params take no record kinds
+            SkillSpec("RecordParam", params=(Param("r", "test_record"),)).check()
+    finally:
+        PORT_KINDS.pop("test_record", None)
