@@ -123,6 +123,10 @@ class ArmHandController:
         self._last_estimate_stamp = -np.inf
         #: true once any estimate reported good contact: the sensors work on this backend
         self.tactile_seen_contact = False
+        #: true once both sensors delivered a frame with texture (a live gel's background
+        #: and noise; flat frames, e.g. the placeholder source, never are): a "no contact"
+        #: estimate then means no contact, even before the first contact was seen
+        self.tactile_live = False
         # reference hand configuration (paper Sec. IV): the tips touching in parallel
         ref = self.kin.fk(INITIAL_Q_RAD, (HAND_FRAME, INDEX_TIP_FRAME, THUMB_TIP_FRAME))
         Th_inv = np.linalg.inv(ref[HAND_FRAME])
@@ -453,6 +457,8 @@ class ArmHandController:
         stamp = float(min(f0.stamp_s, f1.stamp_s))
         if stamp > self._last_stamp and run_estimator:
             self._last_stamp = stamp
+            if not self.tactile_live:
+                self.tactile_live = bool(np.ptp(f0.depth) > 0 and np.ptp(f1.depth) > 0)
             poses = self.fk()
             pose_1_in_0 = np.linalg.inv(poses[INDEX_TIP_FRAME]) @ poses[THUMB_TIP_FRAME]
             m0 = None if f0.marker_px is None or f0.marker_init_px is None else (

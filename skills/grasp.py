@@ -29,7 +29,10 @@ class RobustGrasp(ControlledSkill):
         doc="Move the open parallel fingers above a guessed cable point, descend so the cable "
             "is between the gels, close with the grip force until contact (tactile: a good "
             "estimate while settling, the last settle_s; else proprioceptive gap), re-centre "
-            "the hand on the cable.",
+            "the hand on the cable. When a close misses, open, lift by search_lift_m and try "
+            "again: first search_drop_m below the guess (a limp cable sags below it), then "
+            "+1, -1, +2, -2, ... x search_step_m from the guess along the fingers' closing "
+            "direction (search_tries closes more at most).",
         params=(
             Param("point_m", "vector", unit="m", length=3, default=[0.40, -0.41, 0.05],
                   doc="guessed cable point in W (the gel centres are brought there)"),
@@ -49,24 +52,41 @@ class RobustGrasp(ControlledSkill):
                   doc="proprioceptive contact: smallest gap that means a cable is held (the "
                       "bare gels meet at 0.8 mm, a 3 mm rope squeezed at 1 N reads 1.2-1.5 "
                       "mm)"),
-            Param("min_gap_tactile_m", "float", unit="m", default=0.0005, min=0.0, max=0.03,
+            Param("min_gap_tactile_m", "float", unit="m", default=0.001, min=0.0, max=0.03,
                   doc="least gel gap when the tactile estimate reports good contact with "
-                      "points on both pads (a squeezed soft cable; the bare gels: 0.8 mm)"),
+                      "points on both pads (a squeezed soft cable: rope 1.21-6.8 mm in 26 "
+                      "sweep grasps; the bare gels touching each other: 0.8-0.9 mm, and "
+                      "the estimate may still see contact on both pads)"),
             Param("max_gap_m", "float", unit="m", default=0.012, min=0.001, max=0.05,
                   doc="proprioceptive contact: largest gap that means the fingers closed on it"),
             Param("settle_s", "float", unit="s", default=0.4, min=0.0, max=5.0,
                   doc="wait after closing before judging contact"),
+            Param("search_tries", "int", default=5, min=0, max=10,
+                  doc="closes at other points after a miss (0: fail on the first miss)"),
+            Param("search_drop_m", "float", unit="m", default=0.008, min=0.0, max=0.03,
+                  doc="the first search point: this much below the guess (0: none)"),
+            Param("search_step_m", "float", unit="m", default=0.015, min=0.002, max=0.05,
+                  doc="spacing of the search points along the closing direction (the open "
+                      "fingers catch a cable within about +-15 mm of their centre)"),
+            Param("search_lift_m", "float", unit="m", default=0.03, min=0.005, max=0.3,
+                  doc="lift between two closes (the fingertips clear the cable)"),
         ),
         inputs=(Port("point", "vector", unit="m", required=False,
                      doc="guessed cable point in W (overrides point_m)"),),
         outputs=(Port("grasp_point", "vector", unit="m", doc="re-centred grasp point in W"),
-                 Port("gap_m", "float", unit="m", doc="gel gap after closing"), GRASP_OUT),
+                 Port("gap_m", "float", unit="m", doc="gel gap after closing"),
+                 Port("closes", "int", doc="closes it took (1: the guess was right)"),
+                 GRASP_OUT),
     )
 
     def start(self) -> None:
         p = self.optional_input("point")
         self.point = np.asarray(p if p is not None else self.params["point_m"], dtype=float)
+        self.guess = self.point.copy()
         self.ctl.hand_rot_w = np.eye(3)
+        #: closes done, and why each missed
+        self.closes = 0
+        self.misses: list[str] = []
         up = np.array([0.0, 0.0, self.params["approach_height_m"]])
         c0 = self.ctl.centre_w(self.ctl.q_target_rad)
         self.phase = "move"
@@ -92,6 +112,22 @@ class RobustGrasp(ControlledSkill):
             ctl.command_parallel(self.path.at(t + self.backend.control_period_s), prm["open_gap_m"])
             if self.path.done(t) and t > self.path.duration_s + 0.1:
                 self._next("close")
+        elif self.phase == "release":  # a miss: open again where the fingers closed
+            ctl.command_parallel(self.point, min(prm["open_gap_m"],
+                                                 2.0 * prm["close_speed_m_s"] * t), 0.0)
+            if t > 0.5 * prm["open_gap_m"] / prm["close_speed_m_s"] + 0.1:
+                ctl.reset_tactile()
+                up = np.array([0.0, 0.0, prm["search_lift_m"]])
+                self.path = Line(self.point, self.point + up, prm["descend_speed_m_s"])
+                self._next("lift")
+        elif self.phase == "lift":
+            ctl.command_parallel(self.path.at(t + self.backend.control_period_s),
+                                 prm["open_gap_m"], 0.0)
+            if self.path.done(t):
+                self.point = self._search_point(len(self.misses))
+                up = np.array([0.0, 0.0, prm["search_lift_m"]])
+                self.path = Line(self.path.goal, self.point + up, prm["move_speed_m_s"])
+                self._next("move")
         elif self.phase == "close":
             gap = max(0.0, prm["open_gap_m"] - prm["close_speed_m_s"] * t)
             ctl.command_parallel(self.point, gap, prm["f_grip_n"])
@@ -100,9 +136,43 @@ class RobustGrasp(ControlledSkill):
                 e = r.estimate
                 self.settle_frames.append((bool(e.good_contact), min(e.n_points) > 0))
             if gap <= 0.0 and t > prm["open_gap_m"] / prm["close_speed_m_s"] + prm["settle_s"]:
-                return self._judge()
-        self.feedback_message = self.phase
+                self.closes += 1
+                status = self._judge()
+                if status == Status.FAILURE and len(self.misses) < prm["search_tries"]:
+                    self.misses.append(self.feedback_message)
+                    self.settle_frames = []
+                    self._next("release")
+                    return Status.RUNNING
+                if status == Status.FAILURE and self.misses:
+                    self.feedback_message = (
+                        f"no cable found: {self.closes} closes from the guess "
+                        f"{np.round(self.guess, 4).tolist()} to +-"
+                        f"{self._max_offset_m() * 1e3:.0f} mm along the closing direction; "
+                        f"last: {self.feedback_message}")
+                self._set_output("closes", self.closes)
+                return status
+        self.feedback_message = self.phase if not self.misses else \
+            f"{self.phase} (search: close {self.closes + 1})"
         return Status.RUNNING
+
+    def _search_point(self, k: int) -> np.ndarray:
+        """The k-th search point (k >= 1): search_drop_m below the guess, then the guess
+        moved +1, -1, +2, -2, ... steps along the fingers' closing direction in W."""
+        drop = self.params["search_drop_m"]
+        if drop > 0:
+            if k == 1:
+                return self.guess - np.array([0.0, 0.0, drop])
+            k -= 1
+        n = (k + 1) // 2
+        sign = 1.0 if k % 2 == 1 else -1.0
+        axis_w = self.ctl.hand_rot_w @ self.ctl.grip_axis_in_hand
+        axis_w = axis_w - axis_w[2] * np.array([0.0, 0.0, 1.0])  # horizontal
+        axis_w = axis_w / max(float(np.linalg.norm(axis_w)), 1e-9)
+        return self.guess + sign * n * self.params["search_step_m"] * axis_w
+
+    def _max_offset_m(self) -> float:
+        lateral = len(self.misses) - (1 if self.params["search_drop_m"] > 0 else 0)
+        return ((max(lateral, 0) + 1) // 2) * self.params["search_step_m"]
 
     def _judge(self) -> Status:
         prm, ctl = self.params, self.ctl
@@ -112,8 +182,10 @@ class RobustGrasp(ControlledSkill):
         # contact (a frame between two good ones) does not fail the grasp
         frames = self.settle_frames or ([] if r is None else [
             (bool(r.estimate.good_contact), min(r.estimate.n_points) > 0)])
-        tactile = None if not frames else any(g for g, _ in frames)
-        if tactile is False and ctl.tactile_seen_contact:
+        # a cable between the gels presses both: "good" from one pad alone is the bare gels
+        # touching each other (0 and 1226 points, 1.0 mm gap, measured beside the cable)
+        tactile = None if not frames else any(g and b for g, b in frames)
+        if tactile is False and (ctl.tactile_seen_contact or ctl.tactile_live):
             self.feedback_message = (f"tactile: no good contact on both pads after closing "
                                      f"({len(frames)} estimate(s) while settling)")
             return Status.FAILURE

@@ -44,9 +44,56 @@ def test_robust_grasp_under_position_uncertainty(tmp_path, dx, dz):
 
 
 def test_robust_grasp_fails_when_no_cable_is_there(tmp_path):
+    """70 mm beside the cable: the guess and the five search points (8 mm lower; 15 and
+    30 mm to either side along the closing direction) miss."""
     ep = run_tree(_tree(tmp_path, "  skill: RobustGrasp\n  params: {point_m: [0.47, -0.41, 0.048]}\n"),
-                  max_sim_s=15)
+                  max_sim_s=40)
     assert ep.status == Status.FAILURE
+    assert not ep.bundle.ground_truth.cable_between_pads()
+    assert ep.root.closes == 6
+    assert ep.root.feedback_message.startswith("no cable found: 6 closes")
+
+
+def test_robust_grasp_searches_when_the_first_close_misses(tmp_path):
+    """30 mm beside the cable (outside the open fingers' reach): the first close feels
+    nothing; the search (8 mm lower, +1, -1, +2 steps of 15 mm) finds it at +2 steps, back
+    over the cable, and grasps it. Without the search the grasp fails there."""
+    body = "  skill: RobustGrasp\n  params: {point_m: [0.43, -0.41, 0.048]%s}\n"
+    ep = run_tree(_tree(tmp_path, body % ""), max_sim_s=30)
+    assert ep.status == Status.SUCCESS, ep.root.feedback_message
+    assert ep.root.closes == 5
+    assert ep.bundle.ground_truth.cable_between_pads()
+    ep = run_tree(_tree(tmp_path, body % ", search_tries: 0"), max_sim_s=15)
+    assert ep.status == Status.FAILURE
+    assert "no good contact on both pads" in ep.root.feedback_message
+    assert not ep.bundle.ground_truth.cable_between_pads()
+
+
+def test_robust_grasp_searches_lower_for_a_sagging_rope(tmp_path):
+    """A limp rope sags below the guess (here 8 mm too high, as the randomized routing's
+    ropes on seeds 69 and 81): the close passes above it; the first search point, 8 mm
+    lower, holds it."""
+    scene = SCENE.replace("preset: usb", "preset: rope")
+    body = "  skill: RobustGrasp\n  params: {point_m: [0.40, -0.41, 0.056]%s}\n"
+    path = tmp_path / "rope.yaml"
+    path.write_text("version: 1\n" + scene + "tree:\n" + body % ", search_tries: 0")
+    ep = run_tree(path, max_sim_s=15)
+    assert ep.status == Status.FAILURE
+    assert not ep.bundle.ground_truth.cable_between_pads()
+    path.write_text("version: 1\n" + scene + "tree:\n" + body % "")
+    ep = run_tree(path, max_sim_s=20)
+    assert ep.status == Status.SUCCESS, ep.root.feedback_message
+    assert ep.root.closes == 2
+    assert ep.bundle.ground_truth.cable_between_pads()
+
+
+def test_robust_grasp_is_not_fooled_by_the_gels_touching_each_other(tmp_path):
+    """45 mm beside the cable the fingers close on nothing: the bare gels touch (1.0 mm
+    gap) and the estimate says "good" from one pad alone (1226 and 0 points). That is no
+    cable: a grasp needs contact on both pads (it used to return SUCCESS here)."""
+    body = "  skill: RobustGrasp\n  params: {point_m: [0.355, -0.41, 0.048], search_tries: 0}\n"
+    ep = run_tree(_tree(tmp_path, body), max_sim_s=15)
+    assert ep.status == Status.FAILURE, ep.root.feedback_message
     assert not ep.bundle.ground_truth.cable_between_pads()
 
 
