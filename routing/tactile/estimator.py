@@ -216,7 +216,7 @@ class TactileEstimator:
         t_start = time.perf_counter()
         prm = self.params
         pose = check_pose(pose_1_in_0)
-        marks = []
+        marks: list[tuple[np.ndarray | None, np.ndarray | None] | None] = []
         for k, m in enumerate((markers0, markers1)):
             if m is None:
                 marks.append(None)
@@ -230,8 +230,8 @@ class TactileEstimator:
         reasons: list[str] = []
         for k, d in enumerate((depth0, depth1)):
             dd, why = check_depth(d, k, prm)
-            if why:
-                reasons.append(why)
+            if why or dd is None:
+                reasons.append(why or f"depth{k}: no image")
             else:
                 depths.append(dd)
         if reasons:
@@ -253,16 +253,18 @@ class TactileEstimator:
         normal = (self._normal_proxy_mm(pts0, segs[0]), self._normal_proxy_mm(pts1_s1, segs[1]))
         shear: list[np.ndarray | None] = []
         for k in (0, 1):
-            if marks[k] is None or marks[k][0] is None or marks[k][1] is None:
+            mk = marks[k]
+            if mk is None or mk[0] is None or mk[1] is None:
                 shear.append(None)
             else:
-                shear.append(marker_shear_mm(marks[k][0], marks[k][1], segs[k].mask, prm, box=segs[k].box))
+                shear.append(marker_shear_mm(mk[0], mk[1], segs[k].mask, prm, box=segs[k].box))
         n_pts = (pts0.shape[0], pts1.shape[0])
         t_pts = time.perf_counter()
         stages = {"check": t_check - t_start, "segment": t_seg - t_check, "points_force_shear": t_pts - t_seg}
-        common = dict(n_points=n_pts, stage_ms=stages, normal_proxy_mm=normal, shear_mm=tuple(shear),
-                      thresholds=(segs[0].threshold, segs[1].threshold),
-                      masks=(segs[0].mask, segs[1].mask), points0_m=pts0)
+        common: dict[str, Any] = dict(
+            n_points=n_pts, stage_ms=stages, normal_proxy_mm=normal, shear_mm=tuple(shear),
+            thresholds=(segs[0].threshold, segs[1].threshold),
+            masks=(segs[0].mask, segs[1].mask), points0_m=pts0)
 
         why = self._contact_reason(pts0, pts1, segs)
         t_contact = time.perf_counter()

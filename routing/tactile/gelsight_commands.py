@@ -158,19 +158,20 @@ def record(devices: list[str], calibrations: list[Path], out: Path, frames: int 
                 cpu_ms.append((time.thread_time() - c0) * 1e3)
             if end is not None:
                 break
-            if any(g is None for g in got):
+            ready = [g for g in got if g is not None]
+            if len(ready) < len(got):  # a pipeline still collects its reference frames
                 continue
             i = len(stamps)
             for k in (0, 1):
-                if k < len(got):
-                    fr = got[k]
+                if k < len(ready):
+                    fr = ready[k]
                     depth, mp, mi = fr.depth, fr.marker_px, fr.marker_init_px
                 else:
-                    depth, mp, mi = np.zeros_like(got[0].depth), np.zeros((0, 2)), np.zeros((0, 2))
+                    depth, mp, mi = np.zeros_like(ready[0].depth), np.zeros((0, 2)), np.zeros((0, 2))
                 write_depth_png(out / f"tactile_{k}_depth_img" / f"{i}.png", depth)
                 np.save(out / f"tactile_{k}_marker_pos" / f"{i}.npy", np.asarray(mp, float).ravel())
                 np.save(out / f"tactile_{k}_marker_pos_init" / f"{i}.npy", np.asarray(mi, float).ravel())
-            stamps.append(got[0].stamp_s)
+            stamps.append(ready[0].stamp_s)
     finally:
         for s in sources:
             s.release()
@@ -260,12 +261,16 @@ def bench(frames: int = 100, raw_size: tuple[int, int] = (820, 616), seed: int =
         buf = np.frombuffer(jpgs[j if j < 10 else 10 + (j - 10) % (len(jpgs) - 10)], np.uint8)
         c0, t0 = time.thread_time(), time.perf_counter()
         img = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+        if img is None:
+            raise TactileError(f"bench frame {j}: the JPEG could not be decoded")
         t1 = time.perf_counter()
         if j < 10:
             pipe.process(img, 0.0)
             continue
         small = crop_resize(img, bf)
         t2 = time.perf_counter()
+        if pipe.depth_fn is None or pipe.tracker is None:
+            raise TactileError("bench: the pipeline has no reference after 10 frames")
         pipe.depth_fn(small)
         t3 = time.perf_counter()
         pipe.tracker.update(detect_markers(small))

@@ -59,8 +59,10 @@ def plot_replay(rows: list[dict[str, Any]], estimates: dict[int, TactileEstimate
     ax_ang.legend(fontsize=7)
     ax_off.legend(fontsize=7)
 
-    if frame is not None:
-        e = estimates[frame]
+    e = estimates[frame] if frame is not None else None
+    # a good estimate has its points and line (the checks narrow the Optional fields)
+    if e is not None and e.points0_m is not None and e.points1_in_0_m is not None \
+            and e.axis is not None and e.point is not None and e.radius_m is not None:
         p0 = e.points0_m * 1e3
         p1 = e.points1_in_0_m * 1e3
         ax3 = fig.add_subplot(2, 2, 3, projection="3d")
@@ -117,8 +119,8 @@ def plot_adaptation(p2v_log: list[tuple], follow_log: list[tuple], out: Path,
 
     fig, ax = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
     if p2v_log:
-        t = [e[0] for e in p2v_log]
-        ax[0].plot(t, np.degrees([e[1] for e in p2v_log]), "C1", label="ParallelToV")
+        ax[0].plot([e[0] for e in p2v_log], np.degrees([e[1] for e in p2v_log]), "C1",
+                   label="ParallelToV")
     if follow_log:
         t = np.array([e[0] for e in follow_log])
         ax[0].plot(t, np.degrees([e[2] for e in follow_log]), "C0", label="FollowWhileHolding")
