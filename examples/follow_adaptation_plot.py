@@ -34,11 +34,11 @@ def main() -> int:
         ep = run_tree(path, seed=a.seed, max_sim_s=60.0)
     nodes = {n.name: n for n in ep.root.iterate()}
     p2v, fol = nodes["ParallelToV"], nodes["FollowWhileHolding"]
-    good = sum(e[3] for e in fol.log)
-    print(f"{ep.status}: follow estimates good {good}/{len(fol.log)}")
-    plot_adaptation(getattr(p2v, "log", []), getattr(fol, "log", []), a.out,
+    good = sum(e[3] for e in fol.trace)
+    print(f"{ep.status}: follow estimates good {good}/{len(fol.trace)}")
+    plot_adaptation(getattr(p2v, "trace", []), getattr(fol, "trace", []), a.out,
                     fol.params["shear_threshold_mm"],
-                    title=f"{a.preset}, {a.speed} m/s, seed {a.seed}: good {good}/{len(fol.log)}")
+                    title=f"{a.preset}, {a.speed} m/s, seed {a.seed}: good {good}/{len(fol.trace)}")
     print(f"plot -> {a.out}")
     return 0
 

@@ -58,7 +58,7 @@ def _tactile_step(skill, dt: float) -> None:
         #  in-plane rz / out-of-plane ry rad (None without good contact), R_adjust rx rad)
         prm_t = ctl.estimator.params
         area = sum(est.n_points) * prm_t.pixel_area_mm2 * prm_t.point_stride_px ** 2
-        skill.log.append((now, theta_before, skill.theta, bool(est.good_contact),
+        skill.trace.append((now, theta_before, skill.theta, bool(est.good_contact),
                           max(shear) if shear else 0.0, float(area),
                           float(est.pose[5]) if est.good_contact else None,
                           float(est.pose[4]) if est.good_contact else None, ctl.rx_rad))
@@ -130,7 +130,7 @@ class FollowWhileHolding(ControlledSkill):
         self.t_last = self.backend.time_s()
         self.s = 0.0
         #: per new tactile estimate, see _tactile_step (for tests and plots)
-        self.log: list[tuple] = []
+        self.trace: list[tuple] = []
 
     def update(self) -> Status:
         prm, ctl = self.params, self.ctl

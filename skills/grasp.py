@@ -246,7 +246,7 @@ class ParallelToV(ControlledSkill):
         self.gap = max(ctl.gel_gap_m(), 1e-4)  # the parallel grasp: gels on the cable
         centre = ctl.centre_w()
         r = ctl.tactile()
-        if r is not None and r.estimate.good_contact:
+        if r is not None and r.estimate.good_contact and r.estimate.pose is not None:
             # hinge the V about the cable where the sensors feel it (the axis at x = 0)
             centre = ctl.point_in_sensor0_to_w(np.asarray(r.estimate.pose[:3], dtype=float))
         self.up = ctl.up_w()
@@ -258,7 +258,7 @@ class ParallelToV(ControlledSkill):
         self.t_last = self.backend.time_s()
         self.adjust0 = (ctl.rx_rad, ctl.rz_rad)
         #: (backend time s, theta rad, bottoms gap m, good contact or None) per tick
-        self.log: list[tuple[float, float, float, bool | None]] = []
+        self.trace: list[tuple[float, float, float, bool | None]] = []
         self.final: float | None = None
         #: a frame captured back at the final angle had good contact within SETTLE_S
         self.settle_good: bool | None = None
@@ -266,7 +266,7 @@ class ParallelToV(ControlledSkill):
     def _theta_at(self, t_s: float) -> float:
         """Commanded angle at backend time ``t_s`` (the last logged tick not after it)."""
         theta = 0.0
-        for t, th, _, _ in self.log:
+        for t, th, _, _ in self.trace:
             if t > t_s + 1e-9:
                 break
             theta = th
@@ -315,7 +315,7 @@ class ParallelToV(ControlledSkill):
                 if (self.bad_run >= prm["confirm_frames"] and self.last_good is not None
                         and self._bottoms_gap_m(self.theta) <= 1e-4 and self.theta >= th_min):
                     return self._finish(self.last_good)
-        self.log.append((now, self.theta, self._bottoms_gap_m(self.theta), good))
+        self.trace.append((now, self.theta, self._bottoms_gap_m(self.theta), good))
         self.theta = min(goal, self.theta + np.deg2rad(prm["rate_deg_s"]) * dt)
         self._command(self.theta, max(0.0, 1.0 - self.elapsed_s() / 0.5))
         if self.theta >= goal - 1e-9 and self.elapsed_s() > 0.5:
@@ -341,7 +341,9 @@ class ParallelToV(ControlledSkill):
     def _settle(self, r, now: float) -> Status:
         """Hold the final V until a frame captured after the return to it shows good contact
         again (the frames in flight still show the wider V), at most SETTLE_S."""
-        self.ctl.command_v(self.bottom, self.final, self.params["f_grip_n"], 0.0, 0.0)
+        final = self.final
+        assert final is not None  # set by _finish before the settling starts
+        self.ctl.command_v(self.bottom, final, self.params["f_grip_n"], 0.0, 0.0)
         seen = (r is not None and r.new and r.stamp_s >= self.t_final
                 and bool(r.estimate.good_contact))
         if seen:
@@ -349,7 +351,7 @@ class ParallelToV(ControlledSkill):
         elif now - self.t_final > self.SETTLE_S:
             self.settle_good = False
         if seen or now - self.t_final > self.SETTLE_S:
-            self.feedback_message = f"theta {np.rad2deg(self.final):.1f} deg"
+            self.feedback_message = f"theta {np.rad2deg(final):.1f} deg"
             return Status.SUCCESS
         return Status.RUNNING
 

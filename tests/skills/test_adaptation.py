@@ -37,7 +37,7 @@ def test_parallel_to_v_opens_from_the_parallel_grasp_until_contact_quality_drops
     ep, between = episode
     assert ep.status == Status.SUCCESS, ep.root.tip().feedback_message
     p2v = _node(ep, "ParallelToV")
-    t, theta, gap, good = (np.array([e[k] for e in p2v.log], dtype=object) for k in range(4))
+    t, theta, gap, good = (np.array([e[k] for e in p2v.trace], dtype=object) for k in range(4))
     theta = theta.astype(float)
     gap = gap.astype(float)
     # starts from the parallel grasp: angle 0, bottoms apart by the cable's gel gap
@@ -62,7 +62,7 @@ def test_parallel_to_v_opens_from_the_parallel_grasp_until_contact_quality_drops
 def test_follow_angle_rises_with_shear_and_falls_with_poor_contact(episode):
     ep, _ = episode
     fol = _node(ep, "FollowWhileHolding")
-    log = fol.log
+    log = fol.trace
     thr = fol.params["shear_threshold_mm"]
     rises = [(b, a) for _, b, a, good, shear, *_ in log if good and shear > thr]
     falls = [(b, a) for _, b, a, good, *_ in log if not good]
