@@ -9,7 +9,10 @@ feedback (good contact estimates from the sensors):
 - P control of the fingertips' rotation about H's X (in-plane cable angle, estimate rz) and
   H's Z (out-of-plane angle, estimate ry): R_adjust follows the estimated in-hand pose;
 - the cable is lost after ``lost_timeout_s`` with no contact at all on either pad: FAILURE
-  with a reason (contact that is only "not good enough" closes the V instead).
+  with a reason (contact that is only "not good enough" closes the V instead);
+- at the end of the motion the cable must be in the grasp: a good estimate with contact on
+  both pads within the last ``lost_timeout_s``, else FAILURE (one pad touching the cable,
+  or something else, is not a held cable).
 
 Without tactile feedback (``tactile: false`` or sensors that never report contact) the V
 keeps its angle and R_adjust, open loop.
@@ -39,6 +42,8 @@ def _tactile_step(skill, dt: float) -> None:
     now = skill.backend.time_s()
     if est.good_contact or max(est.n_points) > 0:
         skill.t_good = now  # some contact: the cable is still at the pads
+    if est.good_contact and min(est.n_points) > 0:
+        skill.t_both = now  # a cable in the grasp: good contact with points on both pads
     theta_before = skill.theta
     shear = [float(np.linalg.norm(s)) for s in est.shear_mm if s is not None]
     if est.good_contact:
@@ -125,6 +130,7 @@ class FollowWhileHolding(ControlledSkill):
         self.theta = np.deg2rad(prm["theta_deg"]) if prm["theta_deg"] > 0 else \
             float(np.clip(ctl.theta_rad, _TH_MIN, _TH_MAX))
         self.t_good = self.backend.time_s()
+        self.t_both = self.backend.time_s()
         self.t_last = self.backend.time_s()
         self.s = 0.0
         #: per new tactile estimate, see _tactile_step (for tests and plots)
@@ -148,6 +154,12 @@ class FollowWhileHolding(ControlledSkill):
         self._set_output("theta_out_deg", float(np.rad2deg(self.theta)))
         self.feedback_message = f"{self.s:.3f} / {self.distance:.3f} m"
         if self.s >= self.distance:
+            if (prm["tactile"] and ctl.tactile_seen_contact
+                    and now - self.t_both > prm["lost_timeout_s"]):
+                self.feedback_message = (
+                    f"cable not held at the end of the follow ({self.s:.3f} m): no good "
+                    f"contact on both pads for {now - self.t_both:.2f} s")
+                return Status.FAILURE
             return Status.SUCCESS
         return Status.RUNNING
 
@@ -189,6 +201,7 @@ class ShapeFollow(ControlledSkill):
         self.centre = ctl.centre_w()
         self.yaw = 0.0
         self.t_good = self.backend.time_s()
+        self.t_both = self.backend.time_s()
         self.t_last = self.backend.time_s()
         self.s = 0.0
         self.end = np.asarray(self.params["end_m"], dtype=float)

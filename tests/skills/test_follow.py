@@ -38,3 +38,20 @@ def test_follow_fails_with_a_reason_when_the_cable_is_really_lost(tmp_path):
     # noticed within a few seconds: the pad edges keep touching the leaving cable for a while
     # (measured 3.9 s after ground truth says "not between the pads"; timeout 2 s)
     assert steps[-1][0] - out_t[0] < 5.0
+
+
+def test_a_follow_that_ends_with_the_cable_out_of_the_grasp_fails(tmp_path):
+    """The lift of the test above, stopped after 0.15 m (3 s at 0.05 m/s): the cable is out
+    of the V (ground truth) while the pad edges still touch it, so the 2 s "lost" timer has
+    not fired; the end-of-motion check (good contact on both pads) must still fail it, not
+    return SUCCESS with nothing held."""
+    text = (TREES / "follow_while_holding.yaml").read_text().replace(
+        "direction: [0, 1, 0]", "direction: [0, 0.2, 1]").replace(
+        "distance: 0.5", "distance: 0.15")
+    path = tmp_path / "short_lift.yaml"
+    path.write_text(text)
+    ep = run_tree(path, seed=0, max_sim_s=30.0)
+    steps = ep.leaf_steps("FollowWhileHolding")
+    assert not steps[-1][2], "the scenario should end with the cable out of the pads"
+    assert ep.status == Status.FAILURE, ep.root.tip().feedback_message
+    assert "cable" in ep.root.tip().feedback_message
