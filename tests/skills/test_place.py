@@ -92,3 +92,45 @@ def test_with_blank_tactile_frames_the_slip_check_falls_back_to_the_servo_forces
     assert place.method == "side_force"
     assert place.attempt_log, "the side move ran"
     assert (place.status == Status.SUCCESS) == (place.side_force_n >= place.params["check_min_n"])
+
+
+
+def _episode(tmp_path, seed: int, path=None) -> dict:
+    """Randomized episode ``seed`` exactly as ``routing run trees/cable_routing.yaml --seed
+    N`` (and ``routing sweep``) runs it: the runner's result dict (the tick-by-tick driver
+    of simtree differs from the runner in ways that change a limp rope's outcome)."""
+    from routing.tree.runner import RunConfig
+    from routing.tree.runner import run_tree as run_file
+
+    path = path or TREES / "cable_routing.yaml"
+    result = run_file(load_tree(path, seed=seed), RunConfig(seed=seed, out_dir=tmp_path))
+    assert result["randomized"]["factors"]["cable.preset"] == "rope"
+    return result
+
+
+def test_a_rope_pressed_level_with_the_seat_stays_in_the_clip(tmp_path):
+    """Randomized episode 45 (rope): the press holds the grasp level with the clip's seat
+    (press_height_m 0.036). Pressed 13 mm below it (0.022, before) the bend over the clip's
+    end levered the rope's far end back up through the open flaps, the rope lay diagonally
+    through the entrance (flaps held open at 46/81 deg) and the slide check's lift took it
+    out: the tree succeeded with clip_b empty. Now it is seated when PlaceOnFixture ends and
+    still at the end of the second follow, and the episode meets its success criteria."""
+    r = _episode(tmp_path, 45)
+    assert r["node_durations"]["/sequence/PlaceOnFixture"]["status"] == "SUCCESS"
+    assert r["metrics"]["seated_fixtures"] == ["clip_b"]
+    assert r["metrics"]["followed_after_seated_m"] >= 0.15
+    assert r["status"] == "SUCCESS" and r["success"], r["reason"]
+
+
+def test_the_slide_check_does_not_pass_a_rope_lying_on_the_clip(tmp_path):
+    """Randomized episode 36 (rope): the rope comes from the clamp, 15 mm above clip_b's
+    seat, and stays on top of the clip at both presses (never seated, ground truth). Drawn
+    taut from the clamp by a 35 mm lift it slid 2.0 mm through the lightened grasp at the
+    lift's end and the check passed it (tree SUCCESS with clip_b empty); within the demo's
+    25 mm lift (ropes held by the clip slid 2 mm within 13-20 mm) it reads "not seated" and
+    the tree fails."""
+    r = _episode(tmp_path, 36)
+    assert r["metrics"]["ever_seated_fixtures"] == []          # never in the clip
+    assert r["node_durations"]["/sequence/PlaceOnFixture"]["status"] == "FAILURE"
+    assert "cable not seated" in r["reason"] and "25 mm lift" in r["reason"], r["reason"]
+    assert r["status"] == "FAILURE"
