@@ -58,16 +58,10 @@ tree:
       params: {direction: [0, 1, 0], speed_m_s: $constants.speed, target_m: $points.follow_to}
     - skill: VToParallel
     - skill: PlaceOnFixture
-      params: {fixture_m: $points.clip_b, slot_direction: $vectors.clip_b_slot, offset_m: 0.03, press_height_m: 0.036, carry_height_m: 0.08, press_s: 1.0,
-               retreat_m: 0.025, attempts: 2, pull_on: retry, pull_m: 0.03, pull_force_n: 0.3,
-               retry_press_height_m: 0.022}
-      # the press holds the grasp level with clip_b's seat (its floor is at 35 mm): 13 mm
-      # below it the bend over the clip's end levered a rope's far end back out through the
-      # open flaps (docs/skills.md, session 6). The slide check lifts at most 25 mm: a rope
-      # held by the clip slid 2 mm within 13-20 mm, one lying on the clip only at the end
-      # of a 35 mm lift, drawn taut from the clamp. A second press if the check says "not
-      # seated", 13 mm below the seat, drawing the cable 3 cm along the slot and back (a
-      # limp rope is only pulled into the clip taut)
+      params: {fixture_m: $points.clip_b, slot_direction: $vectors.clip_b_slot, offset_m: 0.03, press_height_m: 0.022, carry_height_m: 0.08, press_s: 1.0,
+               attempts: 2, pull_on: retry, pull_m: 0.03, pull_force_n: 0.3}
+      # a second press if the tactile slip check says "not seated", drawing the cable 3 cm
+      # along the slot and back (a limp rope is only pulled into the clip taut)
     - skill: ParallelToV
       name: back_to_v
     - skill: FollowWhileHolding
