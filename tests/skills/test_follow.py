@@ -21,15 +21,21 @@ def test_follow_while_holding_usb_half_metre(speed, tmp_path):
     assert gained >= 0.48  # the pads slid >= ~0.5 m along the cable (a little is dragged)
 
 
+def _lift(tmp_path, distance_m: float):
+    """follow_while_holding.yaml with the follow turned into a lift (0, 0.2, 1) of
+    ``distance_m``, run on seed 0."""
+    text = (TREES / "follow_while_holding.yaml").read_text().replace(
+        "direction: [0, 1, 0]", "direction: [0, 0.2, 1]").replace(
+        "distance: 0.5", f"distance: {distance_m}")
+    path = tmp_path / "lift.yaml"
+    path.write_text(text)
+    return run_tree(path, seed=0, max_sim_s=30.0)
+
+
 def test_follow_fails_with_a_reason_when_the_cable_is_really_lost(tmp_path):
     # lifting straight up pulls the cable out of the V's bottom (ground truth: not between
     # the pads); the skill must notice from touch alone and fail with "cable lost"
-    text = (TREES / "follow_while_holding.yaml").read_text().replace(
-        "direction: [0, 1, 0]", "direction: [0, 0.2, 1]").replace(
-        "distance: 0.5", "distance: 0.3")
-    path = tmp_path / "lift.yaml"
-    path.write_text(text)
-    ep = run_tree(path, seed=0, max_sim_s=30.0)
+    ep = _lift(tmp_path, 0.3)
     steps = ep.leaf_steps("FollowWhileHolding")
     out_t = [t for t, _, between, _ in steps if not between]
     assert out_t, "the scenario should lose the cable"
@@ -45,12 +51,7 @@ def test_a_follow_that_ends_with_the_cable_out_of_the_grasp_fails(tmp_path):
     of the V (ground truth) while the pad edges still touch it, so the 2 s "lost" timer has
     not fired; the end-of-motion check (good contact on both pads) must still fail it, not
     return SUCCESS with nothing held."""
-    text = (TREES / "follow_while_holding.yaml").read_text().replace(
-        "direction: [0, 1, 0]", "direction: [0, 0.2, 1]").replace(
-        "distance: 0.5", "distance: 0.15")
-    path = tmp_path / "short_lift.yaml"
-    path.write_text(text)
-    ep = run_tree(path, seed=0, max_sim_s=30.0)
+    ep = _lift(tmp_path, 0.15)
     steps = ep.leaf_steps("FollowWhileHolding")
     assert not steps[-1][2], "the scenario should end with the cable out of the pads"
     assert ep.status == Status.FAILURE, ep.root.tip().feedback_message
