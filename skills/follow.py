@@ -43,8 +43,8 @@ def _tactile_step(skill, dt: float) -> None:
     now = skill.backend.time_s()
     if est.good_contact or max(est.n_points) > 0:
         skill.t_good = now  # some contact: the cable is still at the pads
-    if est.good_contact and min(est.n_points) > 0:
-        skill.t_both = now  # a cable in the grasp: good contact with points on both pads
+    if est.on_both_pads:
+        skill.t_both = now  # a cable in the grasp
     theta_before = skill.theta
     shear = [float(np.linalg.norm(s)) for s in est.shear_mm if s is not None]
     if est.good_contact:
@@ -203,7 +203,6 @@ class ShapeFollow(ControlledSkill):
         self.centre = ctl.centre_w()
         self.yaw = 0.0
         self.t_good = self.backend.time_s()
-        self.t_both = self.backend.time_s()
         self.t_last = self.backend.time_s()
         self.s = 0.0
         self.end = np.asarray(self.params["end_m"], dtype=float)

@@ -91,8 +91,8 @@ class RobustGrasp(ControlledSkill):
         c0 = self.ctl.centre_w(self.ctl.q_target_rad)
         self.phase = "move"
         self.path = Line(c0, self.point + up, self.params["move_speed_m_s"])
-        #: new tactile estimates while settling after the close: (good, points on both pads)
-        self.settle_frames: list[tuple[bool, bool]] = []
+        #: per new tactile estimate while settling after the close: good on both pads
+        self.settle_frames: list[bool] = []
         self.t_phase = self.backend.time_s()
 
     def _next(self, phase: str) -> None:
@@ -134,7 +134,7 @@ class RobustGrasp(ControlledSkill):
             r = ctl.tactile()
             if gap <= 0.0 and r is not None and r.new:
                 e = r.estimate
-                self.settle_frames.append((bool(e.good_contact), min(e.n_points) > 0))
+                self.settle_frames.append(e.on_both_pads)
             if gap <= 0.0 and t > prm["open_gap_m"] / prm["close_speed_m_s"] + prm["settle_s"]:
                 self.closes += 1
                 status = self._judge()
@@ -180,11 +180,10 @@ class RobustGrasp(ControlledSkill):
         r = ctl.tactile()   # None before any estimate
         # judged over the settle window, not one frame: a single estimate without good
         # contact (a frame between two good ones) does not fail the grasp
-        frames = self.settle_frames or ([] if r is None else [
-            (bool(r.estimate.good_contact), min(r.estimate.n_points) > 0)])
+        frames = self.settle_frames or ([] if r is None else [r.estimate.on_both_pads])
         # a cable between the gels presses both: "good" from one pad alone is the bare gels
         # touching each other (0 and 1226 points, 1.0 mm gap, measured beside the cable)
-        tactile = None if not frames else any(g and b for g, b in frames)
+        tactile = None if not frames else any(frames)
         if tactile is False and (ctl.tactile_seen_contact or ctl.tactile_live):
             self.feedback_message = (f"tactile: no good contact on both pads after closing "
                                      f"({len(frames)} estimate(s) while settling)")
@@ -193,8 +192,7 @@ class RobustGrasp(ControlledSkill):
         # squeezed below min_gap_m (rope, 3 mm: 1.2 mm gap at 1 N). With no cable the bare
         # gels touch (0.8 mm gap) and the estimate can still say "good" from one pad alone
         # (0 and 1249 points), so both pads must see contact, and min_gap_tactile_m holds
-        both = any(g and b for g, b in frames)
-        lower = min(prm["min_gap_tactile_m"], prm["min_gap_m"]) if both else prm["min_gap_m"]
+        lower = min(prm["min_gap_tactile_m"], prm["min_gap_m"]) if tactile else prm["min_gap_m"]
         if not (lower <= gap <= prm["max_gap_m"]):
             self.feedback_message = (f"no cable between the fingers: gel gap {gap * 1e3:.1f} mm "
                                      f"outside [{lower * 1e3:.1f}, "

@@ -82,10 +82,6 @@ class PlaceOnFixture(ControlledSkill):
                   doc="height of the grasp point while carrying"),
             Param("press_height_m", "float", unit="m", default=0.026, min=0.0, max=0.2,
                   doc="height of the grasp point when pressing"),
-            Param("retry_press_height_m", "float", unit="m", default=0.0, min=0.0, max=0.2,
-                  doc="slip check: height of the grasp point for the presses after a failed "
-                      "check (0 = press_height_m): a cable that a press level with the seat "
-                      "left lying on the clip is pressed deeper (and drawn, pull_on retry)"),
             Param("tilt_deg", "float", unit="deg", default=0.0, min=-60.0, max=60.0,
                   doc="roll of the hand about H's X while lowering (cable end down)"),
             Param("speed_m_s", "float", unit="m/s", default=0.08, min=0.005, max=0.3,
@@ -397,9 +393,6 @@ class PlaceOnFixture(ControlledSkill):
         self.attempt += 1
         self.pulled = False
         self.line_before_mm, self.slide_mm, self.lifted_m = None, None, 0.0
-        if self.params["retry_press_height_m"] > 0.0:
-            self.press_w = self.press_w.copy()
-            self.press_w[2] = self.params["retry_press_height_m"]
         self._back_to_press("retry")
         return Status.RUNNING
 

@@ -68,6 +68,12 @@ class TactileEstimate:
     fit: LineFit | None = field(default=None, repr=False)
     stage_ms: dict[str, float] = field(default_factory=dict, repr=False)
 
+    @property
+    def on_both_pads(self) -> bool:
+        """Good contact with contact points on both pads: a cable held between the gels
+        (the estimate can be good from one pad alone, e.g. the bare gels touching)."""
+        return bool(self.good_contact) and min(self.n_points) > 0
+
     def to_json(self, frame: int | None = None) -> dict[str, Any]:
         """JSON-serialisable dict with the keys of the replay output."""
         def vec(a: np.ndarray | None) -> list[float] | None:

@@ -328,8 +328,7 @@ class TreeParser(NodeParser):
             raise
 
     def _check_record_flow(self) -> None:
-        written = {k for k, ws in self.writers.items() if any(w.startswith("blackboard:")
-                                                                for _, w in ws)}
+        written = set(self.blackboard_init)  # initial values are there before the first tick
         for key, reader in self.record_flow:
             if reader is None:
                 written.add(key)
