@@ -194,6 +194,12 @@ class ShapeFollow(ControlledSkill):
                   doc="FAILURE after this long without good contact"),
             Param("max_time_s", "float", unit="s", default=120.0, min=1.0, max=3600.0,
                   doc="FAILURE after this long"),
+            Param("min_height_m", "float", unit="m", default=0.023, min=0.0, max=0.5,
+                  doc="lowest height of the grasp point (gel centres) in W: the fingertip "
+                      "housings reach 20.6-21.5 mm below it and would land on the table "
+                      "(top at z = 0) following a cable that sags towards it; a cable "
+                      "running lower leaves the pads (FAILURE 'cable lost ... below the "
+                      "lowest grasp height')"),
         ),
         outputs=(Port("followed_m", "float", unit="m", doc="path length moved"), GRASP_OUT),
     )
@@ -206,6 +212,12 @@ class ShapeFollow(ControlledSkill):
         self.t_last = self.backend.time_s()
         self.s = 0.0
         self.end = np.asarray(self.params["end_m"], dtype=float)
+        #: the last good estimate's cable point below the gel centres (m, along -z of W),
+        #: and whether the grasp point was held at min_height_m then; the grasp point held
+        #: there in the last cycle
+        self.below_m = 0.0
+        self.good_at_floor = False
+        self.at_floor = False
 
     def update(self) -> Status:
         prm, ctl = self.params, self.ctl
@@ -227,10 +239,17 @@ class ShapeFollow(ControlledSkill):
             axis_w = T0[:3, :3] @ np.asarray(r.estimate.axis, dtype=float)
             p_w = T0[:3, :3] @ np.asarray(r.estimate.point, dtype=float) + T0[:3, 3]
             err = p_w - ctl.centre_w()
+            self.below_m = float(-err[2])
+            self.good_at_floor = self.at_floor
             err -= (err @ axis_w) * axis_w
             self.centre = self.centre + prm["kp_centre_1_s"] * dt * err
         elif now - self.t_good > prm["lost_timeout_s"]:
             self.feedback_message = "cable lost (no good tactile contact)"
+            if self.good_at_floor and self.below_m > 0.0:
+                self.feedback_message += (
+                    f": it ran below the lowest grasp height (min_height_m "
+                    f"{prm['min_height_m']:g} m; last contact {self.below_m * 1e3:.1f} mm "
+                    "below the gel centres)")
             self._set_output("followed_m", self.s)
             return Status.FAILURE
         if axis_w is None:
@@ -239,6 +258,8 @@ class ShapeFollow(ControlledSkill):
             axis_w = -axis_w
         step = prm["speed_m_s"] * self.backend.control_period_s
         self.centre = self.centre + step * axis_w
+        self.at_floor = bool(self.centre[2] <= prm["min_height_m"])
+        self.centre[2] = max(self.centre[2], prm["min_height_m"])
         self.s += step
         # turn the hand about W's z so that the pads' x axes follow the cable (the pads' x
         # is along W's y at yaw 0)

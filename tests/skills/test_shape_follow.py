@@ -16,3 +16,64 @@ def test_shape_follow_reaches_the_far_end():
     assert between >= 0.9  # the fingers stay on the cable
     assert max(s) >= 0.24  # within 6 cm of the far end of the 0.3 m cable
     assert max(s) - s[0] >= 0.18
+
+
+def _curved_usb(min_height_m: float | None, seed: int = 0):
+    """The shape_curved diagnostic's USB cell (0.5 m cable sagging from 48 mm at the clamps
+    to 10-16 mm mid-span), with ShapeFollow's floor replaced when given; returns the episode
+    and the sim times (s) at which a fingertip housing touched the table."""
+    import tempfile
+    from pathlib import Path
+
+    import mujoco
+    import yaml
+
+    from sim.experiments import paper
+
+    cell = next(c for c in paper.EXPERIMENTS["shape_curved"].cells if c.label == "usb")
+    doc, _ = cell.make(seed)
+    if min_height_m is not None:
+        for node in doc["tree"]["sequence"]:
+            if node.get("skill") == "ShapeFollow":
+                node["params"]["min_height_m"] = min_height_m
+    touches: list[float] = []
+
+    def hook(b, gt, leaf):
+        m, d = b.model, b.data
+        table = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "table")
+        tips = {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n)
+                for n in ("fingertip", "thumb_fingertip")}
+        for g1, g2 in d.contact.geom[:d.ncon]:
+            other = g2 if g1 == table else g1 if g2 == table else -1
+            if other >= 0 and int(m.geom_bodyid[other]) in tips:
+                touches.append(b.time_s())
+                return
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "shape_curved_usb.yaml"
+        path.write_text(yaml.safe_dump(doc))
+        ep = run_tree(path, seed=seed, max_sim_s=60.0, hook=hook)
+    return ep, touches
+
+
+def test_shape_follow_keeps_the_fingertips_off_the_table_on_a_sagging_cable():
+    ep, touches = _curved_usb(None)   # the default floor, min_height_m 0.024
+    assert ep.status == Status.SUCCESS, ep.root.tip().feedback_message
+    assert touches == []
+    steps = ep.leaf_steps("ShapeFollow")
+    assert sum(1 for e in steps if e[2]) / len(steps) >= 0.9   # the cable between the pads
+
+
+def test_shape_follow_without_the_floor_lands_on_the_table_and_loses_the_cable():
+    ep, touches = _curved_usb(0.0)
+    assert touches, "the housings never touched the table"
+    assert ep.status == Status.FAILURE
+    assert "cable lost" in ep.root.tip().feedback_message
+
+
+def test_shape_follow_says_when_the_cable_runs_below_the_lowest_grasp():
+    ep, touches = _curved_usb(None, seed=1)   # sags to ~10 mm: below the gels at the floor
+    assert touches == []
+    assert ep.status == Status.FAILURE
+    msg = ep.root.tip().feedback_message
+    assert "below the lowest grasp height (min_height_m 0.023 m" in msg, msg
