@@ -191,7 +191,10 @@ class ShapeFollow(ControlledSkill):
             Param("kp_yaw_1_s", "float", unit="Hz", default=2.0, min=0.0, max=50.0,
                   doc="P gain turning the hand to the cable direction"),
             Param("lost_timeout_s", "float", unit="s", default=0.5, min=0.04, max=10.0,
-                  doc="FAILURE after this long without good contact"),
+                  doc="FAILURE after this long without any tactile contact on either pad"),
+            Param("estimate_timeout_s", "float", unit="s", default=2.0, min=0.04, max=10.0,
+                  doc="FAILURE after this long without a good estimate while a pad still "
+                      "touches the cable (meanwhile the hand heads for end_m)"),
             Param("max_time_s", "float", unit="s", default=120.0, min=1.0, max=3600.0,
                   doc="FAILURE after this long"),
             Param("min_height_m", "float", unit="m", default=0.023, min=0.0, max=0.5,
@@ -218,6 +221,7 @@ class ShapeFollow(ControlledSkill):
         self.below_m = 0.0
         self.good_at_floor = False
         self.at_floor = False
+        self.t_contact = self.t_good   # last reading with contact points on a pad (s)
 
     def update(self) -> Status:
         prm, ctl = self.params, self.ctl
@@ -233,6 +237,8 @@ class ShapeFollow(ControlledSkill):
             self.feedback_message = "time limit"
             return Status.FAILURE
         axis_w = None
+        if r is not None and max(r.estimate.n_points) > 0:
+            self.t_contact = now
         if r is not None and r.estimate.good_contact:
             self.t_good = now
             T0 = ctl.fk()[INDEX_TIP_FRAME]
@@ -243,8 +249,12 @@ class ShapeFollow(ControlledSkill):
             self.good_at_floor = self.at_floor
             err -= (err @ axis_w) * axis_w
             self.centre = self.centre + prm["kp_centre_1_s"] * dt * err
-        elif now - self.t_good > prm["lost_timeout_s"]:
-            self.feedback_message = "cable lost (no good tactile contact)"
+        elif (now - self.t_contact > prm["lost_timeout_s"]
+              or now - self.t_good > prm["estimate_timeout_s"]):
+            self.feedback_message = (
+                f"cable lost (no tactile contact for {now - self.t_contact:.2f} s)"
+                if now - self.t_contact > prm["lost_timeout_s"] else
+                f"cable lost (no good tactile estimate for {now - self.t_good:.2f} s)")
             if self.good_at_floor and self.below_m > 0.0:
                 self.feedback_message += (
                     f": it ran below the lowest grasp height (min_height_m "

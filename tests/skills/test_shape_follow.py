@@ -18,10 +18,12 @@ def test_shape_follow_reaches_the_far_end():
     assert max(s) - s[0] >= 0.18
 
 
-def _curved_usb(min_height_m: float | None, seed: int = 0):
-    """The shape_curved diagnostic's USB cell (0.5 m cable sagging from 48 mm at the clamps
-    to 10-16 mm mid-span), with ShapeFollow's floor replaced when given; returns the episode
-    and the sim times (s) at which a fingertip housing touched the table."""
+def _curved(min_height_m: float | None, seed: int = 0, preset: str = "usb",
+            **params: float):
+    """The shape_curved diagnostic's cell ``preset`` (the 0.5 m USB sags from 48 mm at the
+    clamps to 10-16 mm mid-span), with ShapeFollow's floor and ``params`` replaced when given;
+    returns the episode and the sim times (s) at which a fingertip housing touched the
+    table."""
     import tempfile
     from pathlib import Path
 
@@ -30,11 +32,12 @@ def _curved_usb(min_height_m: float | None, seed: int = 0):
 
     from sim.experiments import paper
 
-    cell = next(c for c in paper.EXPERIMENTS["shape_curved"].cells if c.label == "usb")
+    cell = next(c for c in paper.EXPERIMENTS["shape_curved"].cells if c.label == preset)
     doc, _ = cell.make(seed)
-    if min_height_m is not None:
-        for node in doc["tree"]["sequence"]:
-            if node.get("skill") == "ShapeFollow":
+    for node in doc["tree"]["sequence"]:
+        if node.get("skill") == "ShapeFollow":
+            node["params"].update(params)
+            if min_height_m is not None:
                 node["params"]["min_height_m"] = min_height_m
     touches: list[float] = []
 
@@ -50,14 +53,14 @@ def _curved_usb(min_height_m: float | None, seed: int = 0):
                 return
 
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "shape_curved_usb.yaml"
+        path = Path(tmp) / f"shape_curved_{preset}.yaml"
         path.write_text(yaml.safe_dump(doc))
         ep = run_tree(path, seed=seed, max_sim_s=60.0, hook=hook)
     return ep, touches
 
 
 def test_shape_follow_keeps_the_fingertips_off_the_table_on_a_sagging_cable():
-    ep, touches = _curved_usb(None)   # the default floor, min_height_m 0.024
+    ep, touches = _curved(None)   # the default floor, min_height_m 0.024
     assert ep.status == Status.SUCCESS, ep.root.tip().feedback_message
     assert touches == []
     steps = ep.leaf_steps("ShapeFollow")
@@ -65,15 +68,28 @@ def test_shape_follow_keeps_the_fingertips_off_the_table_on_a_sagging_cable():
 
 
 def test_shape_follow_without_the_floor_lands_on_the_table_and_loses_the_cable():
-    ep, touches = _curved_usb(0.0)
+    ep, touches = _curved(0.0)
     assert touches, "the housings never touched the table"
     assert ep.status == Status.FAILURE
     assert "cable lost" in ep.root.tip().feedback_message
 
 
 def test_shape_follow_says_when_the_cable_runs_below_the_lowest_grasp():
-    ep, touches = _curved_usb(None, seed=1)   # sags to ~10 mm: below the gels at the floor
+    ep, touches = _curved(None, seed=1)   # sags to ~10 mm: below the gels at the floor
     assert touches == []
     assert ep.status == Status.FAILURE
     msg = ep.root.tip().feedback_message
     assert "below the lowest grasp height (min_height_m 0.023 m" in msg, msg
+
+
+def test_shape_follow_keeps_going_while_the_estimate_blinks_with_the_cable_on_a_pad():
+    """The 8 mm power cord lies mostly against one pad; its wide one-pad contact is often "not
+    elongated" for up to ~1.5 s while the pad still touches it. Lost means no contact at
+    all for lost_timeout_s (0.5 s); without a good estimate the follow goes on for up to
+    estimate_timeout_s (2 s). With the old rule (0.5 s without a good estimate) it fails."""
+    ep, touches = _curved(None, seed=0, preset="power")
+    assert ep.status == Status.SUCCESS, ep.root.tip().feedback_message
+    assert touches == []
+    ep, _ = _curved(None, seed=0, preset="power", estimate_timeout_s=0.5)
+    assert ep.status == Status.FAILURE
+    assert "no good tactile estimate for 0.5" in ep.root.tip().feedback_message
