@@ -59,9 +59,10 @@ tree:
     - skill: VToParallel
     - skill: PlaceOnFixture
       params: {fixture_m: $points.clip_b, slot_direction: $vectors.clip_b_slot, offset_m: 0.03, press_height_m: 0.022, carry_height_m: 0.08, press_s: 1.0,
-               attempts: 2, pull_on: retry, pull_m: 0.03, pull_force_n: 0.3}
-      # a second press if the tactile slip check says "not seated", drawing the cable 3 cm
-      # along the slot and back (a limp rope is only pulled into the clip taut)
+               attempts: 2, pull_on: retry, pull_m: 0.06, pull_force_n: 0.6}
+      # a second press if the tactile slip check says "not seated", drawing the cable up to
+      # 6 cm along the slot (until a 0.6 N pull) and back: a limp rope is only pulled into
+      # the clip taut (3 cm / 0.3 N left ropes 11 and 83 of the sweep on top; session 7)
     - skill: ParallelToV
       name: back_to_v
     - skill: FollowWhileHolding

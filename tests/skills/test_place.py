@@ -92,3 +92,34 @@ def test_with_blank_tactile_frames_the_slip_check_falls_back_to_the_servo_forces
     assert place.method == "side_force"
     assert place.attempt_log, "the side move ran"
     assert (place.status == Status.SUCCESS) == (place.side_force_n >= place.params["check_min_n"])
+
+
+def _routing_episode(tmp_path, seed: int, old: str | None = None, new: str | None = None):
+    """Episode ``seed`` of the demo tree's randomized distribution, run as `routing sweep`
+    runs it (the runner, not the test driver: the limp rope's outcome depends on it), on
+    the tree or on a variant with ``old`` replaced by ``new``; returns the result dict."""
+    from routing.sweep import tree_episode
+
+    path = TREES / "cable_routing.yaml"
+    if old is not None:
+        path = _variant(tmp_path, old, new or "", "variant.yaml")
+    out = tmp_path / f"episode_{seed}_{'variant' if old is not None else 'tree'}"
+    out.mkdir()
+    return tree_episode(out, str(path), seed)
+
+
+def test_the_second_press_draws_a_rope_lying_on_the_clip_in(tmp_path):
+    """Episode 83 (rope): the first press leaves the rope on top of clip_b and the slip check
+    says "not seated" (true by ground truth); the second press draws the grasp up to 6 cm
+    along the slot until the sensed pull reaches 0.6 N, which pulls the rope into the clip:
+    seated and the routing succeeds. With the session-6 draw (3 cm, 0.3 N) the rope stays
+    on top and the second check fails."""
+    r = _routing_episode(tmp_path, 83)
+    assert r["metrics"]["cable_preset"].startswith("rope")
+    assert r["success"], r["reason"]
+    assert "clip_b" in r["metrics"]["seated_fixtures"]
+    short = _routing_episode(tmp_path, 83, "pull_m: 0.06, pull_force_n: 0.6",
+                             "pull_m: 0.03, pull_force_n: 0.3")
+    assert not short["success"]
+    assert "PlaceOnFixture (cable not seated" in short["reason"], short["reason"]
+    assert "clip_b" not in short["metrics"]["ever_seated_fixtures"]
