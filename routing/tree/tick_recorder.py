@@ -3,7 +3,8 @@ raised inside skills, each node's ticked time and tick count, and the last faile
 
 :class:`TickRecorder` is fed by the runner's loop (:mod:`routing.tree.runner`) after every tick;
 it writes one JSON line per status change (``t_s``, ``tick``, ``path``, ``old``, ``new``, the
-logged blackboard keys, an ``error``) and gives the per-node statistics of ``result.json``.
+logged blackboard keys, an ``error``, and the ``message`` a leaf ended SUCCESS or FAILURE with)
+and gives the per-node statistics of ``result.json`` (with each leaf's last end ``message``).
 """
 
 from __future__ import annotations
@@ -56,6 +57,8 @@ class TickRecorder:
         #: the status each node ended with before the final stop (SUCCESS/FAILURE survive a stop)
         self.final_status: dict[int, str] = {}
         self.last_failed: list[str] = []
+        #: each leaf's feedback message when it last ended (SUCCESS or FAILURE): why
+        self.end_messages: dict[int, str] = {}
 
     def ticked(self, behaviours: list[py_trees.behaviour.Behaviour]) -> None:
         """One tick happened; ``behaviours`` are the nodes it ticked (charged one period each)."""
@@ -101,6 +104,10 @@ class TickRecorder:
                 if st is Status.FAILURE and not node.children:
                     msg = node.feedback_message
                     self.last_failed[:] = [f"{path}" + (f" ({msg})" if msg else "")]
+                if st in (Status.SUCCESS, Status.FAILURE) and not node.children \
+                        and node.feedback_message:
+                    self.end_messages[key] = node.feedback_message
+                    extra = {**(extra or {}), "message": node.feedback_message}
                 self.write_change(t_s, path, self.last_status[key], st, extra)
                 self.last_status[key] = st
         return new_error
@@ -119,4 +126,6 @@ class TickRecorder:
                            "status": before, "type": node_type(node)}
             if before == "RUNNING":
                 stats[path]["stopped"] = True  # still running at the end; stopped by the runner
+            if key in self.end_messages:
+                stats[path]["message"] = self.end_messages[key]
         return stats

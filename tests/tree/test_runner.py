@@ -61,6 +61,11 @@ def test_run_succeeds_and_writes_result_and_ticks(data_dir, tmp_path, fake_backe
         ("/main", "SUCCESS"), ("/main/timeout", "SUCCESS"), ("/main/timeout/MoveHand", "SUCCESS")]
     times = [t["t_s"] for t in ticks]
     assert times == sorted(times)
+    # why a leaf ended: its feedback message, in ticks.jsonl and in result.json
+    check = [t for t in ticks if t["path"] == "/main/CheckValue" and t["new"] == "SUCCESS"]
+    assert check[0]["message"] == "value=0.25"
+    assert result["node_durations"]["/main/CheckValue"]["message"] == "value=0.25"
+    assert "message" not in result["node_durations"]["/main"]   # composites have none
 
 
 def test_exception_in_a_node_fails_it_and_leaves_the_backend_safe(data_dir, tmp_path, fake_backend,
