@@ -215,12 +215,9 @@ class ShapeFollow(ControlledSkill):
         self.t_last = self.backend.time_s()
         self.s = 0.0
         self.end = np.asarray(self.params["end_m"], dtype=float)
-        #: the last good estimate's cable point below the gel centres (m, along -z of W),
-        #: and whether the grasp point was held at min_height_m then; the grasp point held
-        #: there in the last cycle
-        self.below_m = 0.0
-        self.good_at_floor = False
-        self.at_floor = False
+        #: how far (m) the last good estimate put the cable below the gel centres when the
+        #: grasp point was held at min_height_m then; None when it was not held there
+        self.below_floor_m: float | None = None
         self.t_contact = self.t_good   # last reading with contact points on a pad (s)
 
     def update(self) -> Status:
@@ -245,8 +242,8 @@ class ShapeFollow(ControlledSkill):
             axis_w = T0[:3, :3] @ np.asarray(r.estimate.axis, dtype=float)
             p_w = T0[:3, :3] @ np.asarray(r.estimate.point, dtype=float) + T0[:3, 3]
             err = p_w - ctl.centre_w()
-            self.below_m = float(-err[2])
-            self.good_at_floor = self.at_floor
+            self.below_floor_m = (float(-err[2]) if self.centre[2] <= prm["min_height_m"]
+                                  else None)
             err -= (err @ axis_w) * axis_w
             self.centre = self.centre + prm["kp_centre_1_s"] * dt * err
         elif (now - self.t_contact > prm["lost_timeout_s"]
@@ -255,11 +252,11 @@ class ShapeFollow(ControlledSkill):
                 f"cable lost (no tactile contact for {now - self.t_contact:.2f} s)"
                 if now - self.t_contact > prm["lost_timeout_s"] else
                 f"cable lost (no good tactile estimate for {now - self.t_good:.2f} s)")
-            if self.good_at_floor and self.below_m > 0.0:
+            if self.below_floor_m is not None and self.below_floor_m > 0.0:
                 self.feedback_message += (
                     f": it ran below the lowest grasp height (min_height_m "
-                    f"{prm['min_height_m']:g} m; last contact {self.below_m * 1e3:.1f} mm "
-                    "below the gel centres)")
+                    f"{prm['min_height_m']:g} m; last contact "
+                    f"{self.below_floor_m * 1e3:.1f} mm below the gel centres)")
             self._set_output("followed_m", self.s)
             return Status.FAILURE
         if axis_w is None:
@@ -268,7 +265,6 @@ class ShapeFollow(ControlledSkill):
             axis_w = -axis_w
         step = prm["speed_m_s"] * self.backend.control_period_s
         self.centre = self.centre + step * axis_w
-        self.at_floor = bool(self.centre[2] <= prm["min_height_m"])
         self.centre[2] = max(self.centre[2], prm["min_height_m"])
         self.s += step
         # turn the hand about W's z so that the pads' x axes follow the cable (the pads' x

@@ -101,13 +101,13 @@ class TickRecorder:
                     extra = {"error": err["error"]}
                     print(f"routing run: error in {path}: {err['error']}", file=self.log)
                     new_error = new_error or err
-                if st is Status.FAILURE and not node.children:
+                if st in (Status.SUCCESS, Status.FAILURE) and not node.children:
                     msg = node.feedback_message
-                    self.last_failed[:] = [f"{path}" + (f" ({msg})" if msg else "")]
-                if st in (Status.SUCCESS, Status.FAILURE) and not node.children \
-                        and node.feedback_message:
-                    self.end_messages[key] = node.feedback_message
-                    extra = {**(extra or {}), "message": node.feedback_message}
+                    if st is Status.FAILURE:
+                        self.last_failed[:] = [f"{path}" + (f" ({msg})" if msg else "")]
+                    if msg:
+                        self.end_messages[key] = msg
+                        extra = {**(extra or {}), "message": msg}
                 self.write_change(t_s, path, self.last_status[key], st, extra)
                 self.last_status[key] = st
         return new_error
