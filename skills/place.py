@@ -58,7 +58,8 @@ class PlaceOnFixture(ControlledSkill):
         name="PlaceOnFixture",
         doc="With a rigid grasp (VToParallel), move the grasp point to offset_m beyond the "
             "clip along the slot direction at carry height with the pads turned along the slot, "
-            "lower to press_height_m (optionally rolling the hand by tilt_deg about H's X), "
+            "lower to press_height_m (optionally holding at dwell_height_m for dwell_s on "
+            "the way; optionally rolling the hand by tilt_deg about H's X), "
             "hold for press_s, pressing down with press_force_n through the fingers (eq. 2); "
             "optionally draw pull_m along the slot and back (pull_return); "
             "then check the seat by sensing (check): slip = lift up to retreat_m with the "
@@ -88,6 +89,14 @@ class PlaceOnFixture(ControlledSkill):
                   doc="carry speed"),
             Param("press_s", "float", unit="s", default=0.5, min=0.0, max=10.0,
                   doc="time holding the press"),
+            Param("dwell_height_m", "float", unit="m", default=0.0, min=0.0, max=0.2,
+                  doc="on the way down, hold the grasp point at this height (clamped to "
+                      "[press_height_m, carry_height_m]) for dwell_s before going on to "
+                      "press_height_m: a snap-in clip's flaps close over a cable pressed in "
+                      "at the seat, which a press below it would lever back out of the "
+                      "open flaps (a limp rope bent over the clip's end)"),
+            Param("dwell_s", "float", unit="s", default=0.0, min=0.0, max=10.0,
+                  doc="time of the hold at dwell_height_m (0 = straight down to the press)"),
             Param("retreat_m", "float", unit="m", default=0.035, min=0.0, max=0.2,
                   doc="lift of the grasp point after pressing (slip check: at most this)"),
             Param("press_force_n", "float", unit="N", default=0.3, min=0.0, max=2.0,
@@ -158,8 +167,17 @@ class PlaceOnFixture(ControlledSkill):
         self.above = np.array([above[0], above[1], prm["carry_height_m"]])
         self.press = np.array([above[0], above[1], prm["press_height_m"]])
         p0 = ctl.grip_point_w if ctl.grip_point_w is not None else ctl.centre_w()
-        self.lines = [Line(p0, self.above, prm["speed_m_s"]),
-                      Line(self.above, self.press, 0.5 * prm["speed_m_s"])]
+        self.lines = [Line(p0, self.above, prm["speed_m_s"])]
+        #: (index of the line after which the descent holds, hold s)
+        self.dwell: tuple[int, float] | None = None
+        if prm["dwell_s"] > 0.0:
+            dwell_h = min(max(prm["dwell_height_m"], prm["press_height_m"]), prm["carry_height_m"])
+            mid = np.array([above[0], above[1], dwell_h])
+            self.lines += [Line(self.above, mid, 0.5 * prm["speed_m_s"]),
+                           Line(mid, self.press, 0.5 * prm["speed_m_s"])]
+            self.dwell = (1, float(prm["dwell_s"]))
+        else:
+            self.lines.append(Line(self.above, self.press, 0.5 * prm["speed_m_s"]))
         self.k = 0
         self.t_seg = self.backend.time_s()
         self.rx0, self.rz0 = ctl.rx_rad, ctl.rz_rad   # R_adjust left by the following (rad)
@@ -244,9 +262,13 @@ class PlaceOnFixture(ControlledSkill):
                 ctl.command_parallel(line.at(t), ctl.gap_m, rx_rad=(1.0 - u) * self.rx0,
                                      rz_rad=(1.0 - u) * self.rz0)
             else:
+                if self.dwell is not None:   # the roll over the whole descent (two lines)
+                    z0, z1 = self.above[2], self.press[2]
+                    u = float(np.clip((z0 - line.at(t)[2]) / max(z0 - z1, 1e-9), 0.0, 1.0))
                 ctl.hand_rot_w = rot_z(self.yaw) @ rot_x(u * np.deg2rad(prm["tilt_deg"]))
                 self._command(line.at(t), prm["press_force_n"])
-            if line.done(t):
+            hold_s = self.dwell[1] if self.dwell is not None and self.dwell[0] == self.k else 0.0
+            if line.done(t - hold_s):
                 self.k += 1
                 self.t_seg = self.backend.time_s()
                 if self.k >= len(self.lines):

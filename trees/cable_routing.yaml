@@ -59,10 +59,13 @@ tree:
     - skill: VToParallel
     - skill: PlaceOnFixture
       params: {fixture_m: $points.clip_b, slot_direction: $vectors.clip_b_slot, offset_m: 0.03, press_height_m: 0.022, carry_height_m: 0.08, press_s: 1.0,
-               attempts: 2, pull_on: retry, pull_m: 0.06, pull_force_n: 0.6}
-      # a second press if the tactile slip check says "not seated", drawing the cable up to
-      # 6 cm along the slot (until a 0.6 N pull) and back: a limp rope is only pulled into
-      # the clip taut (3 cm / 0.3 N left ropes 11 and 83 of the sweep on top; session 7)
+               attempts: 2, pull_on: retry, pull_m: 0.06, pull_force_n: 0.6,
+               dwell_height_m: 0.036, dwell_s: 1.0}
+      # on the way down a 1 s hold level with the seat: the flaps close over a rope pressed
+      # in there, which the press 13 mm lower levered back out (sweep ropes 45, 64, 76, 94;
+      # session 8); a second press if the tactile slip check says "not seated", drawing the
+      # cable up to 6 cm along the slot (until a 0.6 N pull) and back: a limp rope is only
+      # pulled into the clip taut (3 cm / 0.3 N left ropes 11 and 83 on top; session 7)
     - skill: ParallelToV
       name: back_to_v
     - skill: FollowWhileHolding

@@ -109,17 +109,33 @@ def _routing_episode(tmp_path, seed: int, old: str | None = None, new: str | Non
 
 
 def test_the_second_press_draws_a_rope_lying_on_the_clip_in(tmp_path):
-    """Episode 83 (rope): the first press leaves the rope on top of clip_b and the slip check
+    """Episode 64 (rope): the first press leaves the rope on top of clip_b and the slip check
     says "not seated" (true by ground truth); the second press draws the grasp up to 6 cm
     along the slot until the sensed pull reaches 0.6 N, which pulls the rope into the clip:
     seated and the routing succeeds. With the session-6 draw (3 cm, 0.3 N) the rope stays
     on top and the second check fails."""
-    r = _routing_episode(tmp_path, 83)
+    r = _routing_episode(tmp_path, 64)
     assert r["metrics"]["cable_preset"].startswith("rope")
     assert r["success"], r["reason"]
     assert "clip_b" in r["metrics"]["seated_fixtures"]
-    short = _routing_episode(tmp_path, 83, "pull_m: 0.06, pull_force_n: 0.6",
+    assert r["node_durations"]["/sequence/PlaceOnFixture"]["sim_s"] > 10.0   # two presses
+    short = _routing_episode(tmp_path, 64, "pull_m: 0.06, pull_force_n: 0.6",
                              "pull_m: 0.03, pull_force_n: 0.3")
     assert not short["success"]
     assert "PlaceOnFixture (cable not seated" in short["reason"], short["reason"]
     assert "clip_b" not in short["metrics"]["ever_seated_fixtures"]
+
+
+def test_the_press_holds_at_the_seat_so_the_flaps_close_over_a_rope(tmp_path):
+    """Episode 45 (rope): on the way down to the press 13 mm below clip_b's seat the rope is
+    pressed in at the seat; going on down, its bend over the clip's end levers it back up
+    through the still open flaps. With the hold at the seat's height (dwell_s) the flaps
+    close over it first: seated and the routing succeeds. Without the hold the clip is
+    empty at the end."""
+    r = _routing_episode(tmp_path, 45)
+    assert r["metrics"]["cable_preset"].startswith("rope")
+    assert r["success"], r["reason"]
+    assert "clip_b" in r["metrics"]["seated_fixtures"]
+    straight = _routing_episode(tmp_path, 45, "dwell_s: 1.0", "dwell_s: 0.0")
+    assert not straight["success"]
+    assert "clip_b" not in straight["metrics"]["seated_fixtures"], straight["reason"]
