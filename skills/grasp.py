@@ -364,7 +364,8 @@ class VToParallel(ControlledSkill):
     SPEC = SkillSpec(
         name="VToParallel",
         doc="Close the V into a parallel grasp around the cable (gripping angle to 0) and "
-            "raise the grip force to f_rigid_n: the cable can no longer slide.",
+            "raise the grip force to f_rigid_n: the cable can no longer slide. Optionally "
+            "narrow the V to narrow_deg first (about its bottoms).",
         params=(
             Param("f_rigid_n", "float", unit="N", default=1.2, min=0.5, max=3.0,
                   doc="grip force of the rigid grasp; the LEAP Hand's 350 mA Goal Current "
@@ -376,6 +377,12 @@ class VToParallel(ControlledSkill):
                   doc="wait after closing"),
             Param("cable_diameter_m", "float", unit="m", default=0.004, min=0.0005, max=0.03,
                   doc="cable diameter, to find its height in the V"),
+            Param("narrow_deg", "float", unit="deg", default=0.0, min=0.0, max=50.0,
+                  doc="first narrow the V to this gripping angle about its bottoms over "
+                      "narrow_s (only when it is wider): the walls lift the cable towards the "
+                      "gel centres before the pads close on it; 0 = close at once"),
+            Param("narrow_s", "float", unit="s", default=0.4, min=0.05, max=5.0,
+                  doc="time of the narrowing"),
         ),
         inputs=(GRASP_IN,),
         outputs=(Port("grasp_point", "vector", unit="m", doc="rigid grasp point (gel centres) in W"),
@@ -384,6 +391,19 @@ class VToParallel(ControlledSkill):
 
     def start(self) -> None:
         ctl = self.ctl
+        #: (bottoms in W (m), gripping angle at the start (rad)) while narrowing, else None
+        self.narrowing: tuple[np.ndarray, float] | None = None
+        narrow = np.deg2rad(self.params["narrow_deg"])
+        if narrow > 0.0 and ctl.theta_rad > narrow + 1e-6:
+            self.narrowing = (ctl.bottom_w(), float(ctl.theta_rad))
+            self.t_narrow = self.backend.time_s()
+            return
+        self._start_close()
+
+    def _start_close(self) -> None:
+        """The parallel grasp's centre and the closing's start gap from the V as it is now."""
+        ctl = self.ctl
+        self.t_close = self.backend.time_s()
         theta = max(ctl.theta_rad, np.deg2rad(5.0))
         up = ctl.up_w()
         bottom = ctl.bottom_w()
@@ -396,11 +416,20 @@ class VToParallel(ControlledSkill):
 
     def update(self) -> Status:
         prm, ctl = self.params, self.ctl
-        u = min(1.0, self.elapsed_s() / prm["duration_s"])
+        if self.narrowing is not None:
+            bottom, theta0 = self.narrowing
+            v = min(1.0, (self.backend.time_s() - self.t_narrow) / prm["narrow_s"])
+            ctl.command_v(bottom, theta0 + v * (np.deg2rad(prm["narrow_deg"]) - theta0))
+            if v >= 1.0:
+                self.narrowing = None
+                self._start_close()
+            return Status.RUNNING
+        elapsed = self.backend.time_s() - self.t_close
+        u = min(1.0, elapsed / prm["duration_s"])
         f = ctl.f_grip_n + u * (prm["f_rigid_n"] - ctl.f_grip_n)
         d = prm["cable_diameter_m"]
         ctl.command_parallel(self.centre, d + (1 - u) * (self.gap0 - d), f)
-        if self.elapsed_s() >= prm["duration_s"] + prm["settle_s"]:
+        if elapsed >= prm["duration_s"] + prm["settle_s"]:
             ctl.command_parallel(self.centre, d, prm["f_rigid_n"])
             self._set_output("grasp_point", self.centre.copy())
             return Status.SUCCESS

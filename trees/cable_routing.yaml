@@ -57,6 +57,10 @@ tree:
       name: follow_to_position
       params: {direction: [0, 1, 0], speed_m_s: $constants.speed, target_m: $points.follow_to}
     - skill: VToParallel
+      params: {narrow_deg: 15.0}
+      # narrow the V to 15 deg before closing: the walls lift a rope followed at a wider
+      # angle towards the gel centres (closed from 26 deg it sat 5-6 mm below them and left
+      # the grasp in the second press's draw; session 8)
     - skill: PlaceOnFixture
       params: {fixture_m: $points.clip_b, slot_direction: $vectors.clip_b_slot, offset_m: 0.03, press_height_m: 0.022, carry_height_m: 0.08, press_s: 1.0,
                attempts: 2, pull_on: retry, pull_m: 0.06, pull_force_n: 0.6,

@@ -94,33 +94,47 @@ def test_with_blank_tactile_frames_the_slip_check_falls_back_to_the_servo_forces
     assert (place.status == Status.SUCCESS) == (place.side_force_n >= place.params["check_min_n"])
 
 
-def _routing_episode(tmp_path, seed: int, old: str | None = None, new: str | None = None):
+#: the demo tree without VToParallel's narrowing (session 8's first change alone)
+NO_NARROWING = ("params: {narrow_deg: 15.0}", "params: {narrow_deg: 0.0}")
+
+
+def _routing_episode(tmp_path, seed: int, *changes: tuple[str, str]):
     """Episode ``seed`` of the demo tree's randomized distribution, run as `routing sweep`
     runs it (the runner, not the test driver: the limp rope's outcome depends on it), on
-    the tree or on a variant with ``old`` replaced by ``new``; returns the result dict."""
+    the tree or on a variant with each (old, new) of ``changes`` replaced; returns the
+    result dict."""
     from routing.sweep import tree_episode
 
     path = TREES / "cable_routing.yaml"
-    if old is not None:
-        path = _variant(tmp_path, old, new or "", "variant.yaml")
-    out = tmp_path / f"episode_{seed}_{'variant' if old is not None else 'tree'}"
+    name = "tree"
+    if changes:
+        text = path.read_text()
+        for old, new in changes:
+            assert old in text, old
+            text = text.replace(old, new)
+        name = "variant_" + str(abs(hash(changes)))
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(text)
+        load_tree(path)   # still a valid tree
+    out = tmp_path / f"episode_{seed}_{name}"
     out.mkdir()
     return tree_episode(out, str(path), seed)
 
 
 def test_the_second_press_draws_a_rope_lying_on_the_clip_in(tmp_path):
-    """Episode 64 (rope): the first press leaves the rope on top of clip_b and the slip check
+    """Episode 64 (rope) on the tree without VToParallel's narrowing (which lets the first
+    press seat it): the first press leaves the rope on top of clip_b and the slip check
     says "not seated" (true by ground truth); the second press draws the grasp up to 6 cm
     along the slot until the sensed pull reaches 0.6 N, which pulls the rope into the clip:
     seated and the routing succeeds. With the session-6 draw (3 cm, 0.3 N) the rope stays
     on top and the second check fails."""
-    r = _routing_episode(tmp_path, 64)
+    r = _routing_episode(tmp_path, 64, NO_NARROWING)
     assert r["metrics"]["cable_preset"].startswith("rope")
     assert r["success"], r["reason"]
     assert "clip_b" in r["metrics"]["seated_fixtures"]
     assert r["node_durations"]["/sequence/PlaceOnFixture"]["sim_s"] > 10.0   # two presses
-    short = _routing_episode(tmp_path, 64, "pull_m: 0.06, pull_force_n: 0.6",
-                             "pull_m: 0.03, pull_force_n: 0.3")
+    short = _routing_episode(tmp_path, 64, NO_NARROWING,
+                             ("pull_m: 0.06, pull_force_n: 0.6", "pull_m: 0.03, pull_force_n: 0.3"))
     assert not short["success"]
     assert "PlaceOnFixture (cable not seated" in short["reason"], short["reason"]
     assert "clip_b" not in short["metrics"]["ever_seated_fixtures"]
@@ -131,11 +145,28 @@ def test_the_press_holds_at_the_seat_so_the_flaps_close_over_a_rope(tmp_path):
     pressed in at the seat; going on down, its bend over the clip's end levers it back up
     through the still open flaps. With the hold at the seat's height (dwell_s) the flaps
     close over it first: seated and the routing succeeds. Without the hold the clip is
-    empty at the end."""
-    r = _routing_episode(tmp_path, 45)
+    empty at the end. (Both on the tree without VToParallel's narrowing, which seats this
+    rope without the hold too.)"""
+    r = _routing_episode(tmp_path, 45, NO_NARROWING)
     assert r["metrics"]["cable_preset"].startswith("rope")
     assert r["success"], r["reason"]
     assert "clip_b" in r["metrics"]["seated_fixtures"]
-    straight = _routing_episode(tmp_path, 45, "dwell_s: 1.0", "dwell_s: 0.0")
+    straight = _routing_episode(tmp_path, 45, NO_NARROWING, ("dwell_s: 1.0", "dwell_s: 0.0"))
     assert not straight["success"]
     assert "clip_b" not in straight["metrics"]["seated_fixtures"], straight["reason"]
+
+
+def test_narrowing_the_v_before_closing_keeps_a_rope_in_the_grasp_through_the_draw(tmp_path):
+    """Episode 80 (rope, followed at a wide V): VToParallel narrows the V to 15 deg before it
+    closes, which lifts the rope towards the gel centres; the second press's 6 cm draw then
+    pulls it into clip_b and the routing succeeds. Closed straight from the wide V the rope
+    sits lower in the pads, slides out past the gels' edge in the draw, and PlaceOnFixture
+    fails with no cable in the grasp (right by ground truth: never in the clip)."""
+    r = _routing_episode(tmp_path, 80)
+    assert r["metrics"]["cable_preset"].startswith("rope")
+    assert r["success"], r["reason"]
+    assert "clip_b" in r["metrics"]["seated_fixtures"]
+    wide = _routing_episode(tmp_path, 80, NO_NARROWING)
+    assert not wide["success"]
+    assert "no cable in the grasp at the press point" in wide["reason"], wide["reason"]
+    assert "clip_b" not in wide["metrics"]["ever_seated_fixtures"]
