@@ -246,12 +246,11 @@ class ShapeFollow(ControlledSkill):
                                   else None)
             err -= (err @ axis_w) * axis_w
             self.centre = self.centre + prm["kp_centre_1_s"] * dt * err
-        elif (now - self.t_contact > prm["lost_timeout_s"]
+        elif ((no_contact := now - self.t_contact > prm["lost_timeout_s"])
               or now - self.t_good > prm["estimate_timeout_s"]):
             self.feedback_message = (
-                f"cable lost (no tactile contact for {now - self.t_contact:.2f} s)"
-                if now - self.t_contact > prm["lost_timeout_s"] else
-                f"cable lost (no good tactile estimate for {now - self.t_good:.2f} s)")
+                f"cable lost (no tactile contact for {now - self.t_contact:.2f} s)" if no_contact
+                else f"cable lost (no good tactile estimate for {now - self.t_good:.2f} s)")
             if self.below_floor_m is not None and self.below_floor_m > 0.0:
                 self.feedback_message += (
                     f": it ran below the lowest grasp height (min_height_m "

@@ -167,17 +167,17 @@ class PlaceOnFixture(ControlledSkill):
         self.above = np.array([above[0], above[1], prm["carry_height_m"]])
         self.press = np.array([above[0], above[1], prm["press_height_m"]])
         p0 = ctl.grip_point_w if ctl.grip_point_w is not None else ctl.centre_w()
-        self.lines = [Line(p0, self.above, prm["speed_m_s"])]
-        #: (index of the line after which the descent holds, hold s)
-        self.dwell: tuple[int, float] | None = None
+        # carry, then down to the press (through the dwell point when there is a hold)
+        stops = [self.above, self.press]
         if prm["dwell_s"] > 0.0:
             dwell_h = min(max(prm["dwell_height_m"], prm["press_height_m"]), prm["carry_height_m"])
-            mid = np.array([above[0], above[1], dwell_h])
-            self.lines += [Line(self.above, mid, 0.5 * prm["speed_m_s"]),
-                           Line(mid, self.press, 0.5 * prm["speed_m_s"])]
-            self.dwell = (1, float(prm["dwell_s"]))
-        else:
-            self.lines.append(Line(self.above, self.press, 0.5 * prm["speed_m_s"]))
+            stops.insert(1, np.array([above[0], above[1], dwell_h]))
+        self.lines = [Line(p0, self.above, prm["speed_m_s"])] + [
+            Line(a, b, 0.5 * prm["speed_m_s"]) for a, b in zip(stops, stops[1:], strict=False)]
+        #: hold (s) at the end of each approach line: dwell_s at the dwell point
+        self.holds_s = [0.0] * len(self.lines)
+        if prm["dwell_s"] > 0.0:
+            self.holds_s[1] = float(prm["dwell_s"])
         self.k = 0
         self.t_seg = self.backend.time_s()
         self.rx0, self.rz0 = ctl.rx_rad, ctl.rz_rad   # R_adjust left by the following (rad)
@@ -262,13 +262,12 @@ class PlaceOnFixture(ControlledSkill):
                 ctl.command_parallel(line.at(t), ctl.gap_m, rx_rad=(1.0 - u) * self.rx0,
                                      rz_rad=(1.0 - u) * self.rz0)
             else:
-                if self.dwell is not None:   # the roll over the whole descent (two lines)
-                    z0, z1 = self.above[2], self.press[2]
-                    u = float(np.clip((z0 - line.at(t)[2]) / max(z0 - z1, 1e-9), 0.0, 1.0))
-                ctl.hand_rot_w = rot_z(self.yaw) @ rot_x(u * np.deg2rad(prm["tilt_deg"]))
+                # the roll grows with the height lost over the whole descent (one or two lines)
+                z0, z1 = self.above[2], self.press[2]
+                down = float(np.clip((z0 - line.at(t)[2]) / max(z0 - z1, 1e-9), 0.0, 1.0))
+                ctl.hand_rot_w = rot_z(self.yaw) @ rot_x(down * np.deg2rad(prm["tilt_deg"]))
                 self._command(line.at(t), prm["press_force_n"])
-            hold_s = self.dwell[1] if self.dwell is not None and self.dwell[0] == self.k else 0.0
-            if line.done(t - hold_s):
+            if line.done(t - self.holds_s[self.k]):
                 self.k += 1
                 self.t_seg = self.backend.time_s()
                 if self.k >= len(self.lines):

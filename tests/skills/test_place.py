@@ -58,13 +58,16 @@ def test_place_on_fixture_fails_from_sensing_when_the_clip_is_not_where_it_press
     assert ep.status == Status.FAILURE
 
 
-def _variant(tmp_path, old: str, new: str, name: str):
+def _variant(tmp_path, old: str, new: str, name: str, *more: tuple[str, str]):
+    """The demo tree with ``old`` replaced by ``new`` (and each (old, new) of ``more``),
+    written to ``tmp_path / name`` and loaded once (still a valid tree)."""
     text = (TREES / "cable_routing.yaml").read_text()
-    changed = text.replace(old, new)
-    assert changed != text
+    for a, b in ((old, new), *more):
+        assert a in text, a
+        text = text.replace(a, b)
     path = tmp_path / name
-    path.write_text(changed)
-    load_tree(path)   # still a valid tree
+    path.write_text(text)
+    load_tree(path)
     return path
 
 
@@ -105,17 +108,10 @@ def _routing_episode(tmp_path, seed: int, *changes: tuple[str, str]):
     result dict."""
     from routing.sweep import tree_episode
 
-    path = TREES / "cable_routing.yaml"
-    name = "tree"
+    path, name = TREES / "cable_routing.yaml", "tree"
     if changes:
-        text = path.read_text()
-        for old, new in changes:
-            assert old in text, old
-            text = text.replace(old, new)
-        name = "variant_" + str(abs(hash(changes)))
-        path = tmp_path / f"{name}.yaml"
-        path.write_text(text)
-        load_tree(path)   # still a valid tree
+        name = f"variant{len(list(tmp_path.glob('variant*.yaml')))}"
+        path = _variant(tmp_path, *changes[0], f"{name}.yaml", *changes[1:])
     out = tmp_path / f"episode_{seed}_{name}"
     out.mkdir()
     return tree_episode(out, str(path), seed)
