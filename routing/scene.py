@@ -173,6 +173,9 @@ class ClampConfig:
     beside the clamp; the cable leaves the clamp horizontally and drapes down to the table.
     ``hold_far_end`` clamps the cable's last edge too, where the initial shape puts it (both
     ends fixed, for shape following); the initial shape then stays at ``height_m`` all along.
+    ``drape`` says how the cable comes down from a raised clamp: "elastic" (default: the
+    cable is straight at rest and bends under its weight, over a length set by its stiffness)
+    or "set" (the cable was laid down bent: a stress-free 15 cm drop).
     """
 
     position_m: tuple[float, float] = (0.40, -0.45)
@@ -180,6 +183,7 @@ class ClampConfig:
     name: str = "clamp"
     height_m: float = 0.0
     hold_far_end: bool = False
+    drape: str = "elastic"
 
 
 @dataclass(frozen=True)
@@ -241,7 +245,9 @@ _CABLE_KEYS = ("preset", "length_m", "shape", "seed", "segment_length_m", "max_c
 _MATERIAL_KEYS = ("diameter_m", "linear_density_kg_m", "young_pa", "poisson", "friction",
                   "damping_s")
 _TOP_KEYS = ("cable", "clamp", "fixtures", "table", "targets", "directions", "name")
-_CLAMP_KEYS = ("position_m", "yaw_rad", "name", "height_m", "hold_far_end")
+_CLAMP_KEYS = ("position_m", "yaw_rad", "name", "height_m", "hold_far_end", "drape")
+#: How the cable comes down from a raised clamp (ClampConfig.drape).
+DRAPE_KINDS = ("elastic", "set")
 _FIXTURE_KEYS = ("name", "position_m", "yaw_rad", "slot_width_m", "height_m", "entrance",
                  "flap_stiffness_nm_rad")
 #: Entrance styles of a clip (sim.fixtures).
@@ -424,6 +430,11 @@ def _parse_clamp(ctx: _Ctx, data: Any, table: TableConfig) -> ClampConfig:
             raise ctx.err(("clamp", "hold_far_end"), f"expected true or false, got "
                                                      f"{data['hold_far_end']!r}")
         kwargs["hold_far_end"] = data["hold_far_end"]
+    if "drape" in data:
+        if data["drape"] not in DRAPE_KINDS:
+            raise ctx.err(("clamp", "drape"), f"expected one of {', '.join(DRAPE_KINDS)}, got "
+                                              f"{data['drape']!r}")
+        kwargs["drape"] = data["drape"]
     clamp = ClampConfig(**kwargs)
     _check_on_table(ctx, ("clamp", "position_m"), clamp.position_m, table)
     return clamp

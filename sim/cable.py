@@ -3,8 +3,14 @@
 The cable is a ``<flexcomp type="direct" dim="1">`` discrete elastic rod (bending and
 torsion from ``<elasticity young poisson>``, stretching prevented by ``<edge
 equality="true">``). Its first edge is clamped (``<pin id="0 1"/>``) to a static body at
-the clamp pose. The rest shape is the initial shape, so a "random" cable keeps its curves
-(like a real cable's set) while a "straight" one is straight at rest.
+the clamp pose. The rest shape (the flex's reference configuration, :func:`cable_rest_points_w`)
+is the planar curve level with the clamp, so a "random" cable keeps its curves (like a real
+cable's set) while a "straight" one is straight at rest. The initial shape
+(:func:`cable_points_w`, set through the vertices' slide joints by ``World.make_data``) drapes
+the cable from a raised clamp to the table as a heavy elastic beam would
+(:func:`drape_length_m`): a stiff cable is bent by its weight, not born bent. With
+``clamp.drape: set`` the rest shape is the initial shape instead, which drops from the clamp
+to the table over DRAPE_SET_LENGTH_M (a cable laid down bent).
 
 Contact: the cable has contact priority 1, so *its* friction (the preset's) and the
 solref/solimp below apply to all of its contacts (gel pads, table, fixtures with lower
@@ -41,8 +47,13 @@ CABLE_PRIORITY = 1
 EDGE_SOLREF: tuple[float, float] = (0.004, 1.0)
 #: Clearance (m) between the cable's surface and the table in the initial pose.
 INITIAL_CLEARANCE_M = 2e-4
-#: Arc length (m) over which a raised clamp's cable drops to the table in the initial shape.
-DRAPE_LENGTH_M = 0.15
+#: Arc length (m) of the stress-free cosine drop from a raised clamp with ``clamp.drape: set``.
+DRAPE_SET_LENGTH_M = 0.15
+#: Standard gravity (m/s^2), for the drape's length.
+GRAVITY_M_S2 = 9.81
+#: The drape from a raised clamp is at least this many clamp heights long (arc length), so
+#: that its steepest slope stays below ~0.7 for limp cables (the beam formula's L -> 0).
+MIN_DRAPE_PER_HEIGHT = 2.5
 #: Length (m) at the clamped end that stays straight in the random shape.
 STRAIGHT_LEAD_M = 0.06
 
@@ -112,15 +123,14 @@ def _cuts_a_fixture(scene: SceneConfig, xy: np.ndarray) -> bool:
     return any(overlaps_walls(clip_geometry(f, scene), pts, r) for f in scene.fixtures)
 
 
-def cable_points_w(scene: SceneConfig) -> np.ndarray:
-    """Initial (N, 3) vertex positions in W (m), from the clamped end.
+def _planar_xy(scene: SceneConfig) -> np.ndarray:
+    """(N, 2) planar curve of the cable in W (m) from the clamp, vertices one segment apart.
 
     "random" draws a smooth planar curve from ``scene.cable.seed``; it retries (smaller
     curvature, new draws) until the curve is on the table, does not come close to itself
     and does not cut through a fixture.
     """
     cable, clamp = scene.cable, scene.clamp
-    z = cable_height_w(scene)
     if cable.shape == "straight":
         xy = _curve_xy(cable, clamp, None)
     else:
@@ -144,13 +154,60 @@ def cable_points_w(scene: SceneConfig) -> np.ndarray:
     if not _on_table(xy, scene.table):
         raise ConfigError("scene.cable.length_m: the cable leaves the table; valid: a length and "
                           "clamp pose that keep it on the table")
-    return np.column_stack([xy, z + clamp_drape_m(scene)])
+    return xy
+
+
+def cable_rest_points_w(scene: SceneConfig) -> np.ndarray:
+    """(N, 3) rest shape of the cable in W (m), from the clamped end: the planar curve level
+    with the clamp (the flex's reference configuration; its edges are the cable's segments);
+    with ``clamp.drape: set`` the initial shape."""
+    if scene.clamp.drape == "set":
+        return cable_points_w(scene)
+    xy = _planar_xy(scene)
+    z = cable_height_w(scene) + max(scene.clamp.height_m, 0.0)
+    return np.column_stack([xy, np.full(len(xy), z)])
+
+
+def cable_points_w(scene: SceneConfig) -> np.ndarray:
+    """Initial (N, 3) vertex positions in W (m), from the clamped end: the rest curve
+    (:func:`cable_rest_points_w`) lying on the table after the drape from a raised clamp
+    (:func:`clamp_drape_m`). Every edge keeps its rest length: the plan view follows the
+    planar curve by the horizontal part of each edge, so the far end draws in by the arc
+    length the drape takes. With ``clamp.drape: set`` the drop is added to the planar curve
+    (the rest shape, edges lengthened where it drops)."""
+    xy = _planar_xy(scene)
+    dz = clamp_drape_m(scene)
+    if scene.clamp.drape == "set":
+        return np.column_stack([xy, cable_height_w(scene) + dz])
+    seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    run = np.sqrt(np.clip(seg**2 - np.diff(dz) ** 2, 0.0, None))
+    s_rest = np.concatenate([[0.0], np.cumsum(seg)])
+    s_plan = np.concatenate([[0.0], np.cumsum(run)])
+    xy = np.column_stack([np.interp(s_plan, s_rest, xy[:, k]) for k in (0, 1)])
+    return np.column_stack([xy, cable_height_w(scene) + dz])
+
+
+def drape_length_m(scene: SceneConfig) -> float:
+    """Arc length (m) over which the cable from a raised clamp reaches the table: the
+    touchdown length of a heavy elastic beam clamped level at the clamp's height h above the
+    lying cable, L = (72 EI h / w)^(1/4) (EI bending stiffness, w weight per length; level
+    and without curvature where it touches down), and at least MIN_DRAPE_PER_HEIGHT h.
+    0 when the clamp is on the table. usb 0.29 m, power 0.46 m, rope 0.15 m, wire 0.78 m,
+    tube 0.22 m at h = 0.05 m."""
+    h = scene.clamp.height_m
+    if h <= 0.0:
+        return 0.0
+    mat = scene.cable.material
+    w = mat.linear_density_kg_m * GRAVITY_M_S2
+    return max((72.0 * mat.bending_stiffness_nm2 * h / w) ** 0.25, MIN_DRAPE_PER_HEIGHT * h)
 
 
 def clamp_drape_m(scene: SceneConfig) -> np.ndarray:
     """Initial height (N,) of each vertex above the lying height, m: ``clamp.height_m`` for
-    the clamped edge and the straight lead, then a smooth (cosine) drop to the table over
-    ``DRAPE_LENGTH_M`` of arc length. Zero everywhere when the clamp is on the table."""
+    the clamped edge, then the heavy beam's drape h (4 v^3 - 3 v^4), v = 1 - sigma / L
+    (sigma the arc length past the clamped edge, L :func:`drape_length_m`) down to the table.
+    Level everywhere with ``hold_far_end``; zero when the clamp is on the table. With
+    ``clamp.drape: set`` a cosine drop over DRAPE_SET_LENGTH_M instead."""
     h = scene.clamp.height_m
     n = scene.cable.n_vertices
     if h <= 0.0:
@@ -159,8 +216,11 @@ def clamp_drape_m(scene: SceneConfig) -> np.ndarray:
         return np.full(n, h)
     s = np.linspace(0.0, scene.cable.length_m, n)
     lead = scene.cable.length_m / (n - 1)
-    u = np.clip((s - lead) / DRAPE_LENGTH_M, 0.0, 1.0)
-    return h * 0.5 * (1.0 + np.cos(np.pi * u))
+    if scene.clamp.drape == "set":
+        u = np.clip((s - lead) / DRAPE_SET_LENGTH_M, 0.0, 1.0)
+        return h * 0.5 * (1.0 + np.cos(np.pi * u))
+    v = np.clip(1.0 - (s - lead) / drape_length_m(scene), 0.0, 1.0)
+    return h * (4.0 * v**3 - 3.0 * v**4)
 
 
 def vertex_mass_kg(scene: SceneConfig) -> float:
@@ -191,11 +251,13 @@ def contact_solimp(scene: SceneConfig) -> tuple[float, float, float]:
 def cable_xml(scene: SceneConfig, name: str = "cable", extra: str = "") -> str:
     """MJCF ``<body>`` (static, at the clamp) holding the cable flexcomp, as a string.
 
-    Vertex i of the flex is the i-th point of :func:`cable_points_w`; vertices 0 and 1 are
-    pinned to the body ``{name}_clamp``. ``extra`` is MJCF put inside that body.
+    Vertex i of the flex is the i-th point of :func:`cable_rest_points_w` (the reference
+    configuration; ``World.make_data`` moves the free vertices to :func:`cable_points_w`);
+    vertices 0 and 1 are pinned to the body ``{name}_clamp``. ``extra`` is MJCF put inside
+    that body.
     """
     mat = scene.cable.material
-    pts_w = cable_points_w(scene)
+    pts_w = cable_rest_points_w(scene)
     origin = pts_w[0].copy()
     c, s = math.cos(scene.clamp.yaw_rad), math.sin(scene.clamp.yaw_rad)
     rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

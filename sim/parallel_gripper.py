@@ -204,7 +204,7 @@ class GripperSim:
         self.rot_w = gripper_rotation_w(mounting, self.follow_dir_w)
         self.world = build_gripper_world(scene, timestep_s=timestep_s)
         self.model = self.world.model
-        self.data = mujoco.MjData(self.model)
+        self.data = self.world.make_data()
         self._period = 1.0 / control_rate_hz
         self.n_substeps = max(1, math.ceil(self._period / timestep_s - 1e-9))
         self.model.opt.timestep = self._period / self.n_substeps

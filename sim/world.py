@@ -26,7 +26,7 @@ import numpy as np
 from routing.errors import BackendError, ConfigError, ModelError
 from routing.scene import SceneConfig, default_scene
 from sim import install_mujoco_warning_log
-from sim.cable import cable_points_w, cable_xml
+from sim.cable import cable_points_w, cable_rest_points_w, cable_xml
 from sim.fixtures import (
     ClipGeometry,
     clamp_visual_xml,
@@ -58,12 +58,18 @@ class World:
     info: dict = field(default_factory=dict)
 
     def make_data(self) -> mujoco.MjData:
-        """Fresh MjData at the initial state (robot keyframe "home" when present)."""
+        """Fresh MjData at the initial state (robot keyframe "home" when present; the cable
+        in its initial shape :func:`sim.cable.cable_points_w`, moved there from its rest
+        shape through the free vertices' slide joints)."""
         data = mujoco.MjData(self.model)
         key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "home")
         if key >= 0:
             mujoco.mj_resetDataKeyframe(self.model, data, key)
         mujoco.mj_forward(self.model, data)
+        if self.flex_id >= 0:
+            start = cable_points_w(self.scene)
+            if not np.array_equal(start, cable_rest_points_w(self.scene)):
+                move_free_vertices(self, data, start)
         return data
 
 
@@ -266,6 +272,23 @@ def cable_vertices(world: World, data: mujoco.MjData) -> np.ndarray:
     adr = m.flex_vertadr[world.flex_id]
     num = m.flex_vertnum[world.flex_id]
     return data.flexvert_xpos[adr:adr + num].copy()
+
+
+def move_free_vertices(world: World, data: mujoco.MjData, points_w: np.ndarray) -> None:
+    """Put every free cable vertex at its row of ``points_w`` ((N, 3) in W, m) through its
+    slide joints (the clamped vertices stay where they are), then recompute positions."""
+    m = world.model
+    adr, num = m.flex_vertadr[world.flex_id], m.flex_vertnum[world.flex_id]
+    vertex_of = {int(b): i for i, b in enumerate(m.flex_vertbodyid[adr:adr + num])}
+    now = data.flexvert_xpos[adr:adr + num].copy()
+    for j in range(m.njnt):
+        i = vertex_of.get(int(m.jnt_bodyid[j]))
+        if i is None or m.jnt_type[j] != mujoco.mjtJoint.mjJNT_SLIDE:
+            continue
+        parent = int(m.body_parentid[m.jnt_bodyid[j]])
+        axis_w = data.xmat[parent].reshape(3, 3) @ m.jnt_axis[j]
+        data.qpos[m.jnt_qposadr[j]] += float(axis_w @ (points_w[i] - now[i]))
+    mujoco.mj_forward(m, data)
 
 
 def raise_free_vertices(world: World, data: mujoco.MjData, dz_m: float) -> None:

@@ -135,9 +135,29 @@ def test_clamp_height_is_parsed_range_checked_and_raises_the_clamped_end():
     lying = cable_points_w(default_scene())
     assert pts[0, 2] - lying[0, 2] == pytest.approx(0.05)
     assert pts[1, 2] - lying[1, 2] == pytest.approx(0.05)  # the pinned edge is horizontal
-    assert np.allclose(pts[12:, 2], lying[12:, 2])  # on the table after the drape
+    # on the table after the drape (usb: 0.29 m, sim.cable.drape_length_m) and not before
+    assert np.allclose(pts[17:, 2], lying[17:, 2]) and pts[14, 2] - lying[14, 2] > 1e-4
     with pytest.raises(ConfigError, match="clamp.height_m"):
         parse_scene({"clamp": {"height_m": 0.5}})
+
+
+def test_clamp_drape_is_elastic_by_default_or_a_stress_free_set_drop():
+    from sim.cable import DRAPE_SET_LENGTH_M, cable_points_w, cable_rest_points_w
+
+    elastic = parse_scene({"cable": {"preset": "wire"}, "clamp": {"height_m": 0.05}})
+    assert elastic.clamp.drape == "elastic"
+    rest = cable_rest_points_w(elastic)
+    assert np.ptp(rest[:, 2]) == 0.0  # straight and level at rest, bent by its weight
+    assert cable_points_w(elastic)[20, 2] - rest[-1, 2] < -0.01
+    set_ = parse_scene({"cable": {"preset": "wire"}, "clamp": {"height_m": 0.05, "drape": "set"}})
+    pts = cable_points_w(set_)
+    assert np.array_equal(cable_rest_points_w(set_), pts)  # laid down bent: stress-free
+    lying = pts[-1, 2]
+    n_drop = int(round(DRAPE_SET_LENGTH_M / 0.02)) + 1
+    assert np.allclose(pts[n_drop + 1:, 2], lying) and pts[n_drop - 2, 2] > lying
+    for bad in ("plastic", 1, None):
+        with pytest.raises(ConfigError, match=r"clamp\.drape: expected one of elastic, set"):
+            parse_scene({"clamp": {"height_m": 0.05, "drape": bad}})
 
 
 def test_hold_far_end_pins_both_ends_at_height():

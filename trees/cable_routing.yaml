@@ -35,7 +35,11 @@ randomize:
   sensor.noise_scale: {uniform: [0.8, 1.2]}
 scene:
   cable: {preset: usb, length_m: 1.0}
-  clamp: {position_m: [0.40, -0.45], yaw_rad: 1.5708, height_m: 0.05}
+  # drape: set: the cable was laid down bent (a stress-free 15 cm drop from the clamp), the
+  # shape this demo's placing was measured on; with the default elastic drape the USB cable
+  # reaches the table 29 cm out, at the clip, and the routing succeeds less (docs/skills.md,
+  # session 9)
+  clamp: {position_m: [0.40, -0.45], yaw_rad: 1.5708, height_m: 0.05, drape: set}
   fixtures:
     # snap-in flap clip on a 35 mm post; it holds >= 1 N pulls (docs/scene.md); flaps
     # 3e-5 N m/rad (0.074 N to enter; the default 1e-4: 0.21 N)

@@ -13,7 +13,9 @@ from sim.cable import (
     arc_lengths,
     between_pads,
     cable_points_w,
+    cable_rest_points_w,
     closest_point,
+    drape_length_m,
     v_pads_frames,
     v_pads_poses_w,
     v_pads_xml,
@@ -51,6 +53,51 @@ def test_random_shape_is_seeded_smooth_and_on_the_table():
     assert turn.max() > 0.01  # actually curved
     # the clamped lead is straight along the clamp yaw
     assert np.allclose(a[:3, 0], 0.2, atol=1e-9)
+
+
+def _raised(preset: str, shape: str = "straight") -> object:
+    return parse_scene({"cable": {"preset": preset, "shape": shape, "seed": 3},
+                        "clamp": {"position_m": [0.4, -0.45], "yaw_rad": math.pi / 2,
+                                  "height_m": 0.05}})
+
+
+@pytest.mark.parametrize("preset, length_m", [("usb", 0.288), ("power", 0.463),
+                                              ("rope", 0.148), ("wire", 0.777), ("tube", 0.217)])
+def test_drape_from_a_raised_clamp_is_as_long_as_the_heavy_beams(preset, length_m):
+    # L = (72 EI h / w)^(1/4), worked by hand from the presets' EI and weight per length
+    assert drape_length_m(_raised(preset)) == pytest.approx(length_m, abs=0.002)
+    scene = _raised(preset, "random")
+    pts, rest = cable_points_w(scene), cable_rest_points_w(scene)
+    # every edge keeps its rest length (to 0.05 mm: the plan view is interpolated along the
+    # polyline, whose chords are shorter across its corners), the rest shape is level
+    assert np.allclose(np.linalg.norm(np.diff(pts, axis=0), axis=1),
+                       np.linalg.norm(np.diff(rest, axis=0), axis=1), atol=5e-5)
+    assert np.ptp(rest[:, 2]) == 0.0 and rest[0, 2] == pytest.approx(pts[0, 2])
+    s = arc_lengths(pts)
+    lying = pts[-1, 2]
+    assert pts[s > 0.02 + length_m + 0.005, 2] == pytest.approx(lying, abs=1e-9)
+    # half-way down the drape: h (4 v^3 - 3 v^4) at v = 0.5 is 0.31 h
+    assert pts[np.argmin(abs(s - (0.02 + 0.5 * length_m))), 2] - lying > 0.012
+
+
+@pytest.mark.parametrize("preset", ["wire", "usb"])
+def test_draped_cable_starts_at_rest_and_is_bent_by_its_weight(preset):
+    """The initial drape is the cable's equilibrium under gravity (it stays), and it is
+    elastic: without gravity the cable straightens towards its level rest shape."""
+    world = build_world(_raised(preset), robot=False)
+    m = world.model
+    data = world.make_data()
+    p0 = cable_vertices(world, data)
+    assert np.abs(p0 - cable_points_w(world.scene)).max() < 1e-9
+    for _ in range(int(1.0 / m.opt.timestep)):
+        mujoco.mj_step(m, data)
+    assert np.abs(cable_vertices(world, data) - p0).max() < 0.003
+    data = world.make_data()
+    m.opt.gravity[:] = 0.0
+    for _ in range(int(0.5 / m.opt.timestep)):
+        mujoco.mj_step(m, data)
+    i = int(round((0.02 + 0.5 * drape_length_m(world.scene)) / 0.02))
+    assert cable_vertices(world, data)[i, 2] - p0[i, 2] > 0.005
 
 
 def test_polyline_closest_point_and_arc_length():
