@@ -56,3 +56,28 @@ def test_a_follow_that_ends_with_the_cable_out_of_the_grasp_fails(tmp_path):
     assert not steps[-1][2], "the scenario should end with the cable out of the pads"
     assert ep.status == Status.FAILURE, ep.root.tip().feedback_message
     assert "cable" in ep.root.tip().feedback_message
+
+
+@pytest.mark.parametrize("drape", ["elastic", "set"])
+def test_the_stiff_wire_stays_in_the_v_when_it_drapes_as_an_elastic_beam(drape, tmp_path):
+    """The solid-core wire (EI 0.02 N m^2), straight, followed 0.15 m at 0.05 m/s. Draped
+    from the raised clamp as the elastic beam it is (straight at rest, on the table 0.78 m
+    out), it stays between the pads to the end. Born with the set 15 cm drop instead, which
+    the hand keeps straightening as it holds the wire level with the clamp, it is pushed out
+    through the V's bottom within the first centimetres (docs/skills.md, Known limits)."""
+    text = (TREES / "follow_while_holding.yaml").read_text().replace(
+        "distance: 0.5", "distance: 0.15").replace(
+        "preset: usb", "preset: wire").replace(
+        "height_m: 0.05}", f"height_m: 0.05, drape: {drape}}}")
+    assert f"drape: {drape}" in text
+    path = tmp_path / "wire.yaml"
+    path.write_text(text)
+    ep = run_tree(path, seed=0, max_sim_s=40.0)
+    gained, out = followed_m(ep, "FollowWhileHolding")
+    if drape == "elastic":
+        assert ep.status == Status.SUCCESS, ep.root.tip().feedback_message
+        assert out == 0 and gained >= 0.13
+    else:
+        assert ep.status == Status.FAILURE
+        assert out > 0 and gained < 0.06
+        assert "cable" in ep.root.tip().feedback_message
