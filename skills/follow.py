@@ -5,7 +5,9 @@ at a constant speed while the fingers keep the V with the constant grip force. W
 feedback (good contact estimates from the sensors):
 
 - gripping angle: theta += rate dt when the marker shear exceeds ``shear_threshold_mm``,
-  theta -= rate dt when the contact is not good enough for sensing; theta in [15, 50] deg;
+  theta -= rate dt when the contact is not good enough for sensing, or (``close_below_mm``)
+  when the sensed cable lies that far below the gel centre, towards the V's bottom (a round
+  cable sits lower in a wider V); theta in [15, 50] deg;
 - P control of the fingertips' rotation about H's X (in-plane cable angle, estimate rz) and
   H's Z (out-of-plane angle, estimate ry): R_adjust follows the estimated in-hand pose;
 - the cable is lost after ``lost_timeout_s`` with no contact at all on either pad: FAILURE
@@ -54,7 +56,10 @@ def _tactile_step(skill, dt: float) -> None:
                                    -0.6, 0.6))
         ctl.rz_rad = float(np.clip(ctl.rz_rad + prm["kp_rz_1_s"] * float(est.pose[4]) * dt,
                                    -0.6, 0.6))
-        if shear and max(shear) > prm["shear_threshold_mm"]:
+        low = prm["close_below_mm"] > 0.0 and float(est.pose[1]) * 1e3 < -prm["close_below_mm"]
+        if low:  # a round cable sits lower in a wider V: this one is near the gels' bottom
+            skill.theta = max(_TH_MIN, skill.theta - np.deg2rad(prm["theta_rate_deg_s"]) * dt)
+        elif shear and max(shear) > prm["shear_threshold_mm"]:
             skill.theta = min(_TH_MAX, skill.theta + np.deg2rad(prm["theta_rate_deg_s"]) * dt)
     elif ctl.tactile_seen_contact:
         skill.theta = max(_TH_MIN, skill.theta - np.deg2rad(prm["theta_rate_deg_s"]) * dt)
@@ -75,6 +80,12 @@ _FEEDBACK_PARAMS = (
           doc="marker shear above which the gripping angle opens"),
     Param("theta_rate_deg_s", "float", unit="deg/s", default=10.0, min=0.0, max=100.0,
           doc="rate of gripping-angle changes"),
+    Param("close_below_mm", "float", unit="mm", default=7.0, min=0.0, max=9.0,
+          doc="close the V (instead of opening it on shear) while the estimated cable line "
+              "lies more than this far below the gel centre (sensor 0's -y at x = 0, towards "
+              "the V's bottom; the gel ends 9.3 mm below it); 0 = off (session 9: a stiff "
+              "cable dragged round a curve kept the shear high and slid out of a V opened "
+              "to 50 deg)"),
     Param("kp_rx_1_s", "float", unit="Hz", default=2.0, min=0.0, max=50.0,
           doc="P gain of the rotation about H's X (in-plane angle)"),
     Param("kp_rz_1_s", "float", unit="Hz", default=0.0, min=0.0, max=50.0,

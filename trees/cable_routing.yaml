@@ -59,7 +59,11 @@ tree:
     - skill: ParallelToV
     - skill: FollowWhileHolding
       name: follow_to_position
-      params: {direction: [0, 1, 0], speed_m_s: $constants.speed, target_m: $points.follow_to}
+      # close_below_mm 0: the V does not close on a low cable here (FollowWhileHolding's
+      # default 7 mm): over the 100 episodes it gave the same 93 / 100, rope 80 then ending
+      # out of the grasp with the tree's SUCCESS (docs/experiments.md, session 9)
+      params: {direction: [0, 1, 0], speed_m_s: $constants.speed, target_m: $points.follow_to,
+               close_below_mm: 0.0}
     - skill: VToParallel
       params: {narrow_deg: 15.0}
       # narrow the V to 15 deg before closing: the walls lift a rope followed at a wider
@@ -78,4 +82,5 @@ tree:
       name: back_to_v
     - skill: FollowWhileHolding
       name: follow_second_direction
-      params: {direction: $vectors.leave_clip_b, speed_m_s: $constants.speed, distance_m: 0.2}
+      params: {direction: $vectors.leave_clip_b, speed_m_s: $constants.speed, distance_m: 0.2,
+               close_below_mm: 0.0}

@@ -19,7 +19,12 @@ def _node(ep, name):
 
 @pytest.fixture(scope="module")
 def episode(tmp_path_factory):
-    text = (TREES / "follow_while_holding.yaml").read_text().replace("distance: 0.5", "distance: 0.12")
+    # the set drape (a cable laid down bent, docs/scene.md): the USB cable then drags on the
+    # gels with marker shear above the 0.3 mm threshold, which the angle rule must answer;
+    # draped elastically its shear stays below it (0.29 mm max) over these 0.12 m
+    text = (TREES / "follow_while_holding.yaml").read_text().replace(
+        "distance: 0.5", "distance: 0.12").replace("height_m: 0.05}", "height_m: 0.05, drape: set}")
+    assert "drape: set" in text
     path = tmp_path_factory.mktemp("adapt") / "fwh.yaml"
     path.write_text(text)
     between = []

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from py_trees.common import Status
 
@@ -81,3 +82,38 @@ def test_the_stiff_wire_stays_in_the_v_when_it_drapes_as_an_elastic_beam(drape, 
         assert ep.status == Status.FAILURE
         assert out > 0 and gained < 0.06
         assert "cable" in ep.root.tip().feedback_message
+
+
+def _wire_dlos_trial(tmp_path, close_below_mm: float):
+    """IV-C-2's wire trial of seed 0 (curved, 0.5 m at 0.025 m/s) with FollowWhileHolding's
+    close_below_mm set (7 mm is the default); returns the episode."""
+    import yaml
+
+    from sim.experiments import paper
+
+    cell = next(c for c in paper.EXPERIMENTS["dlos"].cells if c.label == "wire")
+    doc, _ = cell.make(0)
+    node = next(n for n in doc["tree"]["sequence"] if n.get("skill") == "FollowWhileHolding")
+    node["params"]["close_below_mm"] = close_below_mm
+    path = tmp_path / f"wire_{close_below_mm:g}.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return run_tree(path, seed=0, max_sim_s=60.0)
+
+
+@pytest.mark.parametrize("close_below_mm", [0.0, 7.0])
+def test_the_v_closes_when_the_sensed_cable_nears_the_gels_bottom(close_below_mm, tmp_path):
+    """The stiff wire dragged round a curve keeps the marker shear high, so the shear rule
+    alone opens the V to its 50 deg limit and the wire slides down the gels and out (ground
+    truth); closing the V while the sensed line is more than 7 mm below the gel centre keeps
+    it in the pads to the end (docs/experiments.md, session 9)."""
+    ep = _wire_dlos_trial(tmp_path, close_below_mm)
+    gained, out = followed_m(ep, "FollowWhileHolding")
+    follow = next(n for n in ep.root.iterate() if n.name == "FollowWhileHolding")
+    theta_max = max(np.rad2deg(row[2]) for row in follow.trace)
+    if close_below_mm == 0.0:
+        assert ep.status == Status.FAILURE and out > 0
+        assert theta_max > 49.0
+    else:
+        assert ep.status == Status.SUCCESS, ep.root.tip().feedback_message
+        assert out == 0 and gained >= 0.45
+        assert theta_max < 46.0

@@ -35,8 +35,13 @@ def _cable_in_index_pad_m(b, gt) -> np.ndarray:
 
 
 def _run(tmp_path, tactile: bool):
+    # the set drape (the cable laid down bent from the clamp): with the default elastic drape
+    # the open-loop V keeps this cable too (IV-C-4 5/5 both ways, docs/experiments.md,
+    # session 9; open in issue 12), so the contrast below is measured on the bent cable
     text = (TREES / "lifted_follow.yaml").read_text().replace(
-        "  tactile: true", f"  tactile: {'true' if tactile else 'false'}")
+        "  tactile: true", f"  tactile: {'true' if tactile else 'false'}").replace(
+        "height_m: 0.05}", "height_m: 0.05, drape: set}")
+    assert "drape: set" in text
     path = tmp_path / f"lifted_{tactile}.yaml"
     path.write_text(text)
     rows = []  # (misalignment deg, between the pads, cable in the index pad's frame)
