@@ -157,34 +157,39 @@ def _planar_xy(scene: SceneConfig) -> np.ndarray:
     return xy
 
 
-def cable_rest_points_w(scene: SceneConfig) -> np.ndarray:
-    """(N, 3) rest shape of the cable in W (m), from the clamped end: the planar curve level
-    with the clamp (the flex's reference configuration; its edges are the cable's segments);
-    with ``clamp.drape: set`` the initial shape."""
-    if scene.clamp.drape == "set":
-        return cable_points_w(scene)
-    xy = _planar_xy(scene)
-    z = cable_height_w(scene) + max(scene.clamp.height_m, 0.0)
-    return np.column_stack([xy, np.full(len(xy), z)])
+def cable_shapes_w(scene: SceneConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(rest, initial) (N, 3) vertex positions of the cable in W (m), from the clamped end,
+    from one draw of the planar curve.
 
-
-def cable_points_w(scene: SceneConfig) -> np.ndarray:
-    """Initial (N, 3) vertex positions in W (m), from the clamped end: the rest curve
-    (:func:`cable_rest_points_w`) lying on the table after the drape from a raised clamp
-    (:func:`clamp_drape_m`). Every edge keeps its rest length: the plan view follows the
-    planar curve by the horizontal part of each edge, so the far end draws in by the arc
-    length the drape takes. With ``clamp.drape: set`` the drop is added to the planar curve
-    (the rest shape, edges lengthened where it drops)."""
+    rest: the planar curve level with the clamp (the flex's reference configuration; its
+    edges are the cable's segments). initial: that curve lying on the table after the drape
+    from a raised clamp (:func:`clamp_drape_m`); every edge keeps its rest length, the plan
+    view following the planar curve by the horizontal part of each edge (the far end draws
+    in by the arc length the drape takes). With ``clamp.drape: set`` both are the planar
+    curve with the drop added (edges lengthened where it drops)."""
     xy = _planar_xy(scene)
     dz = clamp_drape_m(scene)
+    lying = cable_height_w(scene)
     if scene.clamp.drape == "set":
-        return np.column_stack([xy, cable_height_w(scene) + dz])
+        start = np.column_stack([xy, lying + dz])
+        return start, start
+    rest = np.column_stack([xy, np.full(len(xy), lying + max(scene.clamp.height_m, 0.0))])
     seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
     run = np.sqrt(np.clip(seg**2 - np.diff(dz) ** 2, 0.0, None))
     s_rest = np.concatenate([[0.0], np.cumsum(seg)])
     s_plan = np.concatenate([[0.0], np.cumsum(run)])
     xy = np.column_stack([np.interp(s_plan, s_rest, xy[:, k]) for k in (0, 1)])
-    return np.column_stack([xy, cable_height_w(scene) + dz])
+    return rest, np.column_stack([xy, lying + dz])
+
+
+def cable_rest_points_w(scene: SceneConfig) -> np.ndarray:
+    """(N, 3) rest shape of the cable in W (m) (:func:`cable_shapes_w`)."""
+    return cable_shapes_w(scene)[0]
+
+
+def cable_points_w(scene: SceneConfig) -> np.ndarray:
+    """Initial (N, 3) vertex positions in W (m), from the clamped end (:func:`cable_shapes_w`)."""
+    return cable_shapes_w(scene)[1]
 
 
 def drape_length_m(scene: SceneConfig) -> float:

@@ -44,7 +44,14 @@ from routing.scene import SceneConfig, default_scene
 from sim import install_mujoco_warning_log
 from sim.cable import arc_lengths, between_pads, cable_points_w
 from sim.gelsight import GelSightParams, GelSightSim
-from sim.world import DEFAULT_TIMESTEP_S, World, cable_vertices, merge_robot, scene_xml
+from sim.world import (
+    DEFAULT_TIMESTEP_S,
+    World,
+    cable_vertices,
+    merge_robot,
+    move_free_vertices,
+    scene_xml,
+)
 
 install_mujoco_warning_log()
 
@@ -239,20 +246,6 @@ class GripperSim:
         self.data.qpos[a + 3:a + 7] = q
         self._target = pose_w.copy()
 
-    def _vertex_slides(self) -> dict[int, list[tuple[int, np.ndarray, int]]]:
-        """Flex vertex index -> [(qpos address, joint axis in W, parent body)] of its slides."""
-        m, d = self.model, self.data
-        adr, num = m.flex_vertadr[self.world.flex_id], m.flex_vertnum[self.world.flex_id]
-        body_to_vertex = {int(b): i for i, b in enumerate(m.flex_vertbodyid[adr:adr + num])}
-        out: dict[int, list[tuple[int, np.ndarray, int]]] = {}
-        for j in range(m.njnt):
-            b = int(m.jnt_bodyid[j])
-            if b in body_to_vertex and m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
-                parent = int(m.body_parentid[b])
-                axis_w = d.xmat[parent].reshape(3, 3) @ m.jnt_axis[j]
-                out.setdefault(body_to_vertex[b], []).append((int(m.jnt_qposadr[j]), axis_w, parent))
-        return out
-
     def _lift_cable(self, s0: float, height_m: float) -> None:
         """Lift the settled cable around arc length ``s0`` so that its axis there is
         ``height_m`` above the table, keeping every edge's length: the bump's height profile
@@ -272,10 +265,7 @@ class GripperSim:
         sig_v = np.interp(s, fine, sigma)
         new = np.column_stack([np.interp(sig_v, s, verts[:, 0]), np.interp(sig_v, s, verts[:, 1]),
                                verts[:, 2] + np.interp(s, fine, h)])
-        for i, slides in self._vertex_slides().items():
-            delta = new[i] - verts[i]
-            for qadr, axis_w, _ in slides:
-                d.qpos[qadr] += float(axis_w @ delta)
+        move_free_vertices(self.world, d, new)
         d.qvel[:] = 0.0
         mujoco.mj_forward(self.model, d)
 

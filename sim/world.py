@@ -26,7 +26,7 @@ import numpy as np
 from routing.errors import BackendError, ConfigError, ModelError
 from routing.scene import SceneConfig, default_scene
 from sim import install_mujoco_warning_log
-from sim.cable import cable_points_w, cable_rest_points_w, cable_xml
+from sim.cable import cable_points_w, cable_shapes_w, cable_xml
 from sim.fixtures import (
     ClipGeometry,
     clamp_visual_xml,
@@ -67,8 +67,8 @@ class World:
             mujoco.mj_resetDataKeyframe(self.model, data, key)
         mujoco.mj_forward(self.model, data)
         if self.flex_id >= 0:
-            start = cable_points_w(self.scene)
-            if not np.array_equal(start, cable_rest_points_w(self.scene)):
+            rest, start = cable_shapes_w(self.scene)
+            if not np.array_equal(start, rest):
                 move_free_vertices(self, data, start)
         return data
 
