@@ -29,7 +29,9 @@ class RobustGrasp(ControlledSkill):
         doc="Move the open parallel fingers above a guessed cable point, descend so the cable "
             "is between the gels, close with the grip force until contact (tactile: a good "
             "estimate while settling, the last settle_s; else proprioceptive gap), re-centre "
-            "the hand on the cable. When a close misses, open, lift by search_lift_m and try "
+            "the hand on the cable (and, when the estimate puts the cable more than "
+            "recentre_mm from the gel centre along the gels, open, move there and close "
+            "again, once). When a close misses, open, lift by search_lift_m and try "
             "again: first search_drop_m below the guess (a limp cable sags below it), then "
             "+1, -1, +2, -2, ... x search_step_m from the guess along the fingers' closing "
             "direction (search_tries closes more at most).",
@@ -70,12 +72,25 @@ class RobustGrasp(ControlledSkill):
                       "fingers catch a cable within about +-15 mm of their centre)"),
             Param("search_lift_m", "float", unit="m", default=0.03, min=0.005, max=0.3,
                   doc="lift between two closes (the fingertips clear the cable)"),
+            Param("recentre_mm", "float", unit="mm", default=5.0, min=0.0, max=9.0,
+                  doc="tactile re-centring: when the good estimate of the grasp puts the cable "
+                      "more than this far from the gel centre along the gels (sensor 0's y; "
+                      "the gel ends 9.3 mm from it), open, move the hand by that offset and "
+                      "close again, once; 0 = off. (A rope sagging below the guess is caught "
+                      "by the gels' lower edge and slides out of the V's bottom later.)"),
+            Param("min_height_m", "float", unit="m", default=0.023, min=0.0, max=0.5,
+                  doc="lowest grasp point (gel centres) in W for the re-centring: the "
+                      "fingertip housings reach 20.6-21.5 mm below it"),
         ),
         inputs=(Port("point", "vector", unit="m", required=False,
                      doc="guessed cable point in W (overrides point_m)"),),
         outputs=(Port("grasp_point", "vector", unit="m", doc="re-centred grasp point in W"),
                  Port("gap_m", "float", unit="m", doc="gel gap after closing"),
-                 Port("closes", "int", doc="closes it took (1: the guess was right)"),
+                 Port("closes", "int", doc="closes it took to find the cable (1: the guess "
+                      "was right; the re-centring close is not counted)"),
+                 Port("recentred_mm", "float", unit="mm",
+                      doc="offset of the cable from the gel centre (sensor 0's y) that the "
+                          "re-centring corrected; 0 when none was needed"),
                  GRASP_OUT),
     )
 
@@ -93,6 +108,12 @@ class RobustGrasp(ControlledSkill):
         self.path = Line(c0, self.point + up, self.params["move_speed_m_s"])
         #: per new tactile estimate while settling after the close: good on both pads
         self.settle_frames: list[bool] = []
+        #: the cable's offset (m, sensor 0's y) in the newest good estimate with contact on
+        #: both pads while settling; None without one
+        self.settle_offset_m: float | None = None
+        #: the offset the re-centring corrected (m), None before it
+        self.recentred_m: float | None = None
+        self.recentre_close = False  # the close under way is the re-centring one
         self.t_phase = self.backend.time_s()
 
     def _next(self, phase: str) -> None:
@@ -128,6 +149,12 @@ class RobustGrasp(ControlledSkill):
                 up = np.array([0.0, 0.0, prm["search_lift_m"]])
                 self.path = Line(self.path.goal, self.point + up, prm["move_speed_m_s"])
                 self._next("move")
+        elif self.phase == "reopen":  # re-centring: open where the fingers hold the cable
+            ctl.command_parallel(self.path.start, min(prm["open_gap_m"],
+                                                      2.0 * prm["close_speed_m_s"] * t), 0.0)
+            if t > 0.5 * prm["open_gap_m"] / prm["close_speed_m_s"] + 0.1:
+                ctl.reset_tactile()
+                self._next("descend")
         elif self.phase == "close":
             gap = max(0.0, prm["open_gap_m"] - prm["close_speed_m_s"] * t)
             ctl.command_parallel(self.point, gap, prm["f_grip_n"])
@@ -135,9 +162,16 @@ class RobustGrasp(ControlledSkill):
             if gap <= 0.0 and r is not None and r.new:
                 e = r.estimate
                 self.settle_frames.append(e.on_both_pads)
+                if e.on_both_pads and e.pose is not None:
+                    self.settle_offset_m = float(e.pose[1])
             if gap <= 0.0 and t > prm["open_gap_m"] / prm["close_speed_m_s"] + prm["settle_s"]:
-                self.closes += 1
+                if self.recentre_close:
+                    self.recentre_close = False
+                else:
+                    self.closes += 1
                 status = self._judge()
+                if status == Status.SUCCESS and self._recentre():
+                    return Status.RUNNING
                 if status == Status.FAILURE and len(self.misses) < prm["search_tries"]:
                     self.misses.append(self.feedback_message)
                     self.settle_frames = []
@@ -154,6 +188,31 @@ class RobustGrasp(ControlledSkill):
         self.feedback_message = self.phase if not self.misses else \
             f"{self.phase} (search: close {self.closes + 1})"
         return Status.RUNNING
+
+    def _recentre(self) -> bool:
+        """After a successful close: start the re-centring when the sensed cable lies more
+        than recentre_mm from the gel centre (once per grasp); True when it started."""
+        prm, ctl = self.params, self.ctl
+        off = self.settle_offset_m
+        self.settle_frames, self.settle_offset_m = [], None
+        if (self.recentred_m is not None or prm["recentre_mm"] <= 0.0 or off is None
+                or abs(off) * 1e3 <= prm["recentre_mm"]):
+            self._set_output("recentred_mm", 0.0 if self.recentred_m is None
+                             else self.recentred_m * 1e3)
+            return False
+        self.recentred_m = off
+        self.recentre_close = True
+        centre = ctl.centre_w()
+        # the gel centre moved by the offset along sensor 0's y, in W
+        shift_w = ctl.point_in_sensor0_to_w(np.array([0.0, off, 0.0])) - \
+            ctl.point_in_sensor0_to_w(np.zeros(3))
+        goal = centre + shift_w
+        goal[2] = max(goal[2], prm["min_height_m"])
+        self.point = goal
+        self.path = Line(centre, goal, prm["descend_speed_m_s"])
+        self._next("reopen")
+        self.feedback_message = f"re-centring: cable {off * 1e3:+.1f} mm from the gel centre"
+        return True
 
     def _search_point(self, k: int) -> np.ndarray:
         """The k-th search point (k >= 1): search_drop_m below the guess, then the guess
@@ -218,7 +277,8 @@ class ParallelToV(ControlledSkill):
             "cable) and increase the gripping angle about the cable, the tips' bottoms closing "
             "until they meet (the V, then F_grip presses the bottoms together) and the V opening "
             "further until the contact quality drops (confirm_frames consecutive new tactile "
-            "estimates without good contact); keep the last angle with good contact, within "
+            "estimates without good contact on both pads: any sensor losing it ends the "
+            "opening); keep the last angle with good contact, within "
             "[theta_min, theta_max]. Without tactile contact the angle goes to default_theta_deg.",
         params=(
             Param("theta_min_deg", "float", unit="deg", default=15.0, min=0.0, max=50.0,
@@ -302,7 +362,9 @@ class ParallelToV(ControlledSkill):
         goal = np.deg2rad(prm["theta_max_deg"]) if sensing else np.deg2rad(prm["default_theta_deg"])
         good = None
         if sensing and r is not None and r.new:
-            good = bool(r.estimate.good_contact)
+            # the paper: "increased until any tactile sensor loses contact with the DLO" (a
+            # good estimate from one pad alone is a sensor that lost it)
+            good = bool(r.estimate.good_contact and r.estimate.on_both_pads)
             if good:
                 # the angle when the frame was captured (the frames are ~0.1 s old)
                 self.last_good = self._theta_at(r.stamp_s)

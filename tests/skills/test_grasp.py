@@ -149,3 +149,117 @@ def test_parallel_to_v_angle_is_within_the_paper_range(tmp_path):
     measured = np.rad2deg(ctl.grip_angle_rad())
     assert 15.0 - 2.0 <= measured <= 50.0 + 2.0  # measured from the finger joints
     assert ep.bundle.ground_truth.cable_between_pads()
+
+
+ROPE_AT_THE_EDGE = """
+scene:
+  cable: {preset: rope, length_m: 1.0}
+  clamp: {position_m: [0.40, -0.45], yaw_rad: 1.5708, height_m: 0.05, drape: set}
+run:
+  max_time_s: 30
+"""
+
+
+def _cable_below_centre_m(b, gt) -> float:
+    """Ground truth: how far the cable lies below the gel centres' midpoint (m, W z), at
+    the cable's closest point to it."""
+    from sim.cable import closest_point
+    from skills.controller import controller_for
+
+    c = controller_for(b).centre_w()
+    q, _, _ = closest_point(gt.cable_vertices_w(), c)
+    return float(c[2] - q[2])
+
+
+@pytest.mark.parametrize("recentre_mm", [0.0, 5.0])
+def test_robust_grasp_recentres_a_cable_caught_by_the_gels_edge(tmp_path, recentre_mm):
+    """The rope beside the clamp lower than the guess (as in the randomized routing's rope
+    seeds 4, 21, 83, 92, which failed later): the gels' lower edge catches it, 7.0 mm below
+    the gel centres (ground truth; sensed 8.3 mm). Re-centred (open, move by the sensed
+    offset, close again) it lies 0.3 mm from them, and the V forms around it at 15 deg and
+    holds it; without the re-centring the V opens to 28 deg above it and it leaves the
+    pads."""
+    path = tmp_path / "edge.yaml"
+    path.write_text("version: 1\n" + ROPE_AT_THE_EDGE + "tree:\n  sequence:\n"
+                    "    - skill: RobustGrasp\n"
+                    f"      params: {{point_m: [0.40, -0.41, 0.051], recentre_mm: {recentre_mm}}}\n"
+                    "    - skill: ParallelToV\n")
+    after_grasp: list[float] = []
+
+    def hook(b, gt, leaf):
+        if leaf == "ParallelToV" and not after_grasp:
+            after_grasp.append(_cable_below_centre_m(b, gt))
+
+    ep = run_tree(path, max_sim_s=25, hook=hook)
+    assert ep.status == Status.SUCCESS, ep.root.tip().feedback_message
+    grasp = ep.root.children[0]
+    assert grasp.closes == 1
+    gt = ep.bundle.ground_truth
+    from skills.controller import controller_for
+
+    theta_deg = float(np.rad2deg(controller_for(ep.bundle.backend).theta_rad))
+    if recentre_mm == 0.0:
+        assert grasp.recentred_m is None
+        assert after_grasp[0] > 0.006          # held by the gels' lower edge
+        assert not gt.cable_between_pads()     # lost while the V formed
+    else:
+        assert grasp.recentred_m is not None and grasp.recentred_m < -0.006  # sensed offset
+        assert abs(after_grasp[0]) < 0.003     # the cable near the gel centres
+        assert gt.cable_between_pads()
+        assert theta_deg < 20.0
+
+
+class _ThumbLosesContact:
+    """The simulated GelSight, but from ``blank_after_s`` on sensor 1 (thumb) shows the
+    frame it captured at the start (no cable: a sensor that lost contact) while sensor 0
+    (index) keeps showing its frame of that moment (the cable still on its pad)."""
+
+    def __init__(self, source, blank_after_s: float) -> None:
+        self.source, self.blank_after_s = source, blank_after_s
+        self.rest = None
+        self.index_frame = None
+
+    def update(self, model, data, t_s):
+        self.source.update(model, data, t_s)
+
+    def frames(self, model, data, t_s):
+        import dataclasses
+
+        f0, f1 = self.source.frames(model, data, t_s)
+        if self.rest is None:
+            self.rest = f1
+        if t_s < self.blank_after_s:
+            return f0, f1
+        if self.index_frame is None:
+            self.index_frame = f0
+        return (dataclasses.replace(self.index_frame, stamp_s=f0.stamp_s),
+                dataclasses.replace(self.rest, stamp_s=f1.stamp_s))
+
+
+def test_parallel_to_v_stops_opening_when_one_sensor_loses_contact(tmp_path):
+    """Paper Sec. III-C: the angle grows "until any tactile sensor loses contact". From
+    0.3 s into the opening (~6 deg) the thumb's frames show no cable while the index keeps
+    a good line contact: the opening stops once the bottoms meet, at the 15 deg floor.
+    (When a good estimate from one pad counted as contact it opened to 50 deg: rope seed
+    92 of the randomized routing lost its cable that way.)"""
+    from sim.gelsight import MujocoGelSight
+    from skills.controller import controller_for
+
+    body = """  sequence:
+    - skill: RobustGrasp
+      params: {point_m: [0.40, -0.41, 0.048]}
+    - skill: ParallelToV
+"""
+    path = _tree(tmp_path, body)
+    source = _ThumbLosesContact(MujocoGelSight(seed=0), blank_after_s=1e9)
+
+    def hook(b, gt, leaf):
+        if leaf == "ParallelToV" and source.blank_after_s > 1e8:
+            source.blank_after_s = b.time_s() + 0.3
+
+    ep = run_tree(path, max_sim_s=25, tactile=source, hook=hook)
+    assert ep.status == Status.SUCCESS, ep.root.tip().feedback_message
+    ctl = controller_for(ep.bundle.backend)
+    r = ctl.tactile()
+    assert r is not None and r.estimate.good_contact and not r.estimate.on_both_pads
+    assert float(np.rad2deg(ctl.theta_rad)) == pytest.approx(15.0, abs=1e-6)
