@@ -79,6 +79,13 @@ def main() -> int:
         ep = run_tree(path, seed=a.seed, tactile=a.tactile, max_sim_s=60.0, hook=hook)
     print(f"{a.preset} {a.speed} m/s {a.distance} m seed {a.seed}: {ep.status}, "
           f"{ep.root.tip().feedback_message if ep.root.tip() else ''}")
+    by_name = {n.name: n for n in ep.root.iterate()}
+    v, f = by_name.get("ParallelToV"), by_name.get("FollowWhileHolding")
+    if v is not None and v.final is not None:
+        print(f"  ParallelToV ended at {np.degrees(v.final):.1f} deg")
+    if f is not None and getattr(f, "trace", None):
+        th = np.degrees([row[2] for row in f.trace])
+        print(f"  FollowWhileHolding theta {th.min():.1f}..{th.max():.1f} deg, at the end {th[-1]:.1f}")
     for leaf in ("ParallelToV", "FollowWhileHolding"):
         rr = rows.get(leaf, [])
         if not rr:
