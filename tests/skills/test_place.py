@@ -99,6 +99,8 @@ def test_with_blank_tactile_frames_the_slip_check_falls_back_to_the_servo_forces
 
 #: the demo tree without VToParallel's narrowing (session 8's first change alone)
 NO_NARROWING = ("params: {narrow_deg: 15.0}", "params: {narrow_deg: 0.0}")
+NO_RECENTRING = ("params: {point_m: $points.grasp_guess}",
+                 "params: {point_m: $points.grasp_guess, recentre_mm: 0.0}")
 
 
 def _routing_episode(tmp_path, seed: int, *changes: tuple[str, str]):
@@ -141,13 +143,15 @@ def test_the_press_holds_at_the_seat_so_the_flaps_close_over_a_rope(tmp_path):
     pressed in at the seat; going on down, its bend over the clip's end levers it back up
     through the still open flaps. With the hold at the seat's height (dwell_s) the flaps
     close over it first: seated and the routing succeeds. Without the hold the clip is
-    empty at the end. (Both on the tree without VToParallel's narrowing, which seats this
-    rope without the hold too.)"""
-    r = _routing_episode(tmp_path, 45, NO_NARROWING)
+    empty at the end. (Both on the tree without VToParallel's narrowing and without
+    RobustGrasp's re-centring: either seats this rope without the hold too; the grasp
+    caught it 6.8 mm below the gel centre.)"""
+    r = _routing_episode(tmp_path, 45, NO_NARROWING, NO_RECENTRING)
     assert r["metrics"]["cable_preset"].startswith("rope")
     assert r["success"], r["reason"]
     assert "clip_b" in r["metrics"]["seated_fixtures"]
-    straight = _routing_episode(tmp_path, 45, NO_NARROWING, ("dwell_s: 1.0", "dwell_s: 0.0"))
+    straight = _routing_episode(tmp_path, 45, NO_NARROWING, NO_RECENTRING,
+                                ("dwell_s: 1.0", "dwell_s: 0.0"))
     assert not straight["success"]
     assert "clip_b" not in straight["metrics"]["seated_fixtures"], straight["reason"]
 

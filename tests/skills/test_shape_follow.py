@@ -19,7 +19,7 @@ def test_shape_follow_reaches_the_far_end():
 
 
 def _curved(min_height_m: float | None, seed: int = 0, preset: str = "usb",
-            **params: float):
+            grasp: dict | None = None, **params: float):
     """The shape_curved diagnostic's cell ``preset`` (the 0.5 m USB sags from 48 mm at the
     clamps to 10-16 mm mid-span), with ShapeFollow's floor and ``params`` replaced when given;
     returns the episode and the sim times (s) at which a fingertip housing touched the
@@ -35,6 +35,8 @@ def _curved(min_height_m: float | None, seed: int = 0, preset: str = "usb",
     cell = next(c for c in paper.EXPERIMENTS["shape_curved"].cells if c.label == preset)
     doc, _ = cell.make(seed)
     for node in doc["tree"]["sequence"]:
+        if node.get("skill") == "RobustGrasp" and grasp:
+            node.setdefault("params", {}).update(grasp)
         if node.get("skill") == "ShapeFollow":
             node["params"].update(params)
             if min_height_m is not None:
@@ -86,10 +88,13 @@ def test_shape_follow_keeps_going_while_the_estimate_blinks_with_the_cable_on_a_
     """The 8 mm power cord lies mostly against one pad; its wide one-pad contact is often "not
     elongated" for up to ~1.5 s while the pad still touches it. Lost means no contact at
     all for lost_timeout_s (0.5 s); without a good estimate the follow goes on for up to
-    estimate_timeout_s (2 s). With the old rule (0.5 s without a good estimate) it fails."""
-    ep, touches = _curved(None, seed=0, preset="power")
+    estimate_timeout_s (2 s). With the old rule (0.5 s without a good estimate) it fails.
+    Both runs without RobustGrasp's re-centring: it senses this cord 6.9 mm from the gel
+    centre, re-grasps it there, and then the follow succeeds with either timeout."""
+    no_recentre = {"recentre_mm": 0.0}
+    ep, touches = _curved(None, seed=0, preset="power", grasp=no_recentre)
     assert ep.status == Status.SUCCESS, ep.root.tip().feedback_message
     assert touches == []
-    ep, _ = _curved(None, seed=0, preset="power", estimate_timeout_s=0.5)
+    ep, _ = _curved(None, seed=0, preset="power", grasp=no_recentre, estimate_timeout_s=0.5)
     assert ep.status == Status.FAILURE
     assert "no good tactile estimate for 0.5" in ep.root.tip().feedback_message
