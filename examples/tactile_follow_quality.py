@@ -83,7 +83,7 @@ def main() -> int:
     v, f = by_name.get("ParallelToV"), by_name.get("FollowWhileHolding")
     if v is not None and v.final is not None:
         print(f"  ParallelToV ended at {np.degrees(v.final):.1f} deg")
-    if f is not None and getattr(f, "trace", None):
+    if f is not None and f.trace:
         th = np.degrees([row[2] for row in f.trace])
         print(f"  FollowWhileHolding theta {th.min():.1f}..{th.max():.1f} deg, at the end {th[-1]:.1f}")
     for leaf in ("ParallelToV", "FollowWhileHolding"):

@@ -58,6 +58,9 @@ from skills.held_grasp import HeldGrasp
 V_POINT_IN_TIP = np.asarray(V_SHAPE_POINT_IN_TIP, dtype=float)
 #: Point of each tip used for a parallel grasp (tip frame, m): the gel centre.
 CENTRE_IN_TIP = np.zeros(3)
+#: Lowest height of a grasp point (gel centres) in W, m: the fingertip housings reach
+#: 20.6-21.5 mm below it and would land on the table (top at z = 0).
+MIN_GRASP_HEIGHT_M = 0.023
 #: Weights of H's orientation in W (paper V-shape task: diag(0, 0, 0, 10, 10, 10)).
 W_HAND_ROT = np.array([0.0, 0.0, 0.0, 10.0, 10.0, 10.0])
 #: Weights of the index bottom's (or centre's) position in W (paper: diag(100, 100, 100, 0, 0, 0)).

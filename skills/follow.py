@@ -29,6 +29,7 @@ from routing.backend import INDEX_TIP_FRAME
 from routing.geometry import rot_z
 from routing.tree.registry import Param, Port, SkillSpec, register_skill
 from skills.base import ControlledSkill, unit
+from skills.controller import MIN_GRASP_HEIGHT_M
 from skills.held_grasp import GRASP_IN, GRASP_OUT
 
 _TH_MIN = np.deg2rad(15.0)
@@ -208,7 +209,7 @@ class ShapeFollow(ControlledSkill):
                       "touches the cable (meanwhile the hand heads for end_m)"),
             Param("max_time_s", "float", unit="s", default=120.0, min=1.0, max=3600.0,
                   doc="FAILURE after this long"),
-            Param("min_height_m", "float", unit="m", default=0.023, min=0.0, max=0.5,
+            Param("min_height_m", "float", unit="m", default=MIN_GRASP_HEIGHT_M, min=0.0, max=0.5,
                   doc="lowest height of the grasp point (gel centres) in W: the fingertip "
                       "housings reach 20.6-21.5 mm below it and would land on the table "
                       "(top at z = 0) following a cable that sags towards it; a cable "

@@ -16,7 +16,7 @@ from py_trees.common import Status
 
 from routing.tree.registry import Param, Port, SkillSpec, register_skill
 from skills.base import ControlledSkill, Line
-from skills.controller import CENTRE_IN_TIP, V_POINT_IN_TIP
+from skills.controller import CENTRE_IN_TIP, MIN_GRASP_HEIGHT_M, V_POINT_IN_TIP
 from skills.held_grasp import GRASP_IN, GRASP_OUT
 
 
@@ -78,9 +78,9 @@ class RobustGrasp(ControlledSkill):
                       "the gel ends 9.3 mm from it), open, move the hand by that offset and "
                       "close again, once; 0 = off. (A rope sagging below the guess is caught "
                       "by the gels' lower edge and slides out of the V's bottom later.)"),
-            Param("min_height_m", "float", unit="m", default=0.023, min=0.0, max=0.5,
-                  doc="lowest grasp point (gel centres) in W for the re-centring: the "
-                      "fingertip housings reach 20.6-21.5 mm below it"),
+            Param("min_height_m", "float", unit="m", default=MIN_GRASP_HEIGHT_M, min=0.0,
+                  max=0.5, doc="lowest grasp point (gel centres) in W for the re-centring: "
+                               "the fingertip housings reach 20.6-21.5 mm below it"),
         ),
         inputs=(Port("point", "vector", unit="m", required=False,
                      doc="guessed cable point in W (overrides point_m)"),),
@@ -132,12 +132,10 @@ class RobustGrasp(ControlledSkill):
         elif self.phase == "descend":
             ctl.command_parallel(self.path.at(t + self.backend.control_period_s), prm["open_gap_m"])
             if self.path.done(t) and t > self.path.duration_s + 0.1:
+                self.settle_frames, self.settle_offset_m = [], None
                 self._next("close")
         elif self.phase == "release":  # a miss: open again where the fingers closed
-            ctl.command_parallel(self.point, min(prm["open_gap_m"],
-                                                 2.0 * prm["close_speed_m_s"] * t), 0.0)
-            if t > 0.5 * prm["open_gap_m"] / prm["close_speed_m_s"] + 0.1:
-                ctl.reset_tactile()
+            if self._opened(self.point, t):
                 up = np.array([0.0, 0.0, prm["search_lift_m"]])
                 self.path = Line(self.point, self.point + up, prm["descend_speed_m_s"])
                 self._next("lift")
@@ -150,10 +148,7 @@ class RobustGrasp(ControlledSkill):
                 self.path = Line(self.path.goal, self.point + up, prm["move_speed_m_s"])
                 self._next("move")
         elif self.phase == "reopen":  # re-centring: open where the fingers hold the cable
-            ctl.command_parallel(self.path.start, min(prm["open_gap_m"],
-                                                      2.0 * prm["close_speed_m_s"] * t), 0.0)
-            if t > 0.5 * prm["open_gap_m"] / prm["close_speed_m_s"] + 0.1:
-                ctl.reset_tactile()
+            if self._opened(self.path.start, t):
                 self._next("descend")
         elif self.phase == "close":
             gap = max(0.0, prm["open_gap_m"] - prm["close_speed_m_s"] * t)
@@ -174,7 +169,6 @@ class RobustGrasp(ControlledSkill):
                     return Status.RUNNING
                 if status == Status.FAILURE and len(self.misses) < prm["search_tries"]:
                     self.misses.append(self.feedback_message)
-                    self.settle_frames = []
                     self._next("release")
                     return Status.RUNNING
                 if status == Status.FAILURE and self.misses:
@@ -189,12 +183,23 @@ class RobustGrasp(ControlledSkill):
             f"{self.phase} (search: close {self.closes + 1})"
         return Status.RUNNING
 
+    def _opened(self, at_w: np.ndarray, t: float) -> bool:
+        """Open the fingers around ``at_w`` (W, m) at twice the closing speed with no grip
+        force, ``t`` s into the opening; True once open (the estimator's warm start then
+        forgotten: the cable was let go)."""
+        prm = self.params
+        self.ctl.command_parallel(at_w, min(prm["open_gap_m"], 2.0 * prm["close_speed_m_s"] * t),
+                                  0.0)
+        if t <= 0.5 * prm["open_gap_m"] / prm["close_speed_m_s"] + 0.1:
+            return False
+        self.ctl.reset_tactile()
+        return True
+
     def _recentre(self) -> bool:
         """After a successful close: start the re-centring when the sensed cable lies more
         than recentre_mm from the gel centre (once per grasp); True when it started."""
         prm, ctl = self.params, self.ctl
         off = self.settle_offset_m
-        self.settle_frames, self.settle_offset_m = [], None
         if (self.recentred_m is not None or prm["recentre_mm"] <= 0.0 or off is None
                 or abs(off) * 1e3 <= prm["recentre_mm"]):
             self._set_output("recentred_mm", 0.0 if self.recentred_m is None
