@@ -1,6 +1,7 @@
 """Contact quality while following, against the simulation's truth (docs/skills.md, issue 12).
 
     python examples/tactile_follow_quality.py --preset usb --speed 0.05 --distance 0.15
+    python examples/tactile_follow_quality.py --preset rope --theta-min-deg 8 --shear-threshold-mm 0.5
 
 Runs trees/follow_while_holding.yaml with the preset, speed and distance replaced and prints,
 for ParallelToV and FollowWhileHolding: good estimates / all new estimates, the reasons of the
@@ -50,10 +51,18 @@ def main() -> int:
     ap.add_argument("--distance", type=float, default=0.15)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tactile", default="gelsight")
+    ap.add_argument("--theta-min-deg", type=float, default=15.0,
+                    help="gripping-angle floor of ParallelToV and FollowWhileHolding (paper: 15)")
+    ap.add_argument("--shear-threshold-mm", type=float, default=0.3,
+                    help="FollowWhileHolding's shear_threshold_mm (default 0.3)")
     a = ap.parse_args()
     text = (TREES / "follow_while_holding.yaml").read_text().replace(
         "speed: 0.05", f"speed: {a.speed}").replace("distance: 0.5", f"distance: {a.distance}").replace(
-        "preset: usb", f"preset: {a.preset}")
+        "preset: usb", f"preset: {a.preset}").replace(
+        "- skill: ParallelToV", f"- skill: ParallelToV\n      params: {{theta_min_deg: {a.theta_min_deg}}}"
+    ).replace("speed_m_s: $constants.speed,",
+              f"speed_m_s: $constants.speed, theta_min_deg: {a.theta_min_deg}, "
+              f"shear_threshold_mm: {a.shear_threshold_mm},")
     rows: dict[str, list] = collections.defaultdict(list)
     last = {"stamp": None}
 

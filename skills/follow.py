@@ -7,7 +7,8 @@ feedback (good contact estimates from the sensors):
 - gripping angle: theta += rate dt when the marker shear exceeds ``shear_threshold_mm``,
   theta -= rate dt when the contact is not good enough for sensing, or (``close_below_mm``)
   when the sensed cable lies that far below the gel centre, towards the V's bottom (a round
-  cable sits lower in a wider V); theta in [15, 50] deg;
+  cable sits lower in a wider V); theta in [``theta_min_deg``, ``theta_max_deg``], the
+  paper's [15, 50] deg by default;
 - P control of the fingertips' rotation about H's X (in-plane cable angle, estimate rz) and
   H's Z (out-of-plane angle, estimate ry): R_adjust follows the estimated in-hand pose;
 - the cable is lost after ``lost_timeout_s`` with no contact at all on either pad: FAILURE
@@ -32,9 +33,6 @@ from skills.base import ControlledSkill, unit
 from skills.controller import MIN_GRASP_HEIGHT_M
 from skills.held_grasp import GRASP_IN, GRASP_OUT
 
-_TH_MIN = np.deg2rad(15.0)
-_TH_MAX = np.deg2rad(50.0)
-
 
 def _tactile_step(skill, dt: float) -> None:
     """Shared tactile feedback of the following skills (see the module docstring)."""
@@ -42,6 +40,7 @@ def _tactile_step(skill, dt: float) -> None:
     r = ctl.tactile()
     if r is None:
         return
+    th_min, th_max = np.deg2rad(prm["theta_min_deg"]), np.deg2rad(prm["theta_max_deg"])
     est = r.estimate
     now = skill.backend.time_s()
     if est.good_contact or max(est.n_points) > 0:
@@ -59,11 +58,11 @@ def _tactile_step(skill, dt: float) -> None:
                                    -0.6, 0.6))
         low = prm["close_below_mm"] > 0.0 and float(est.pose[1]) * 1e3 < -prm["close_below_mm"]
         if low:  # a round cable sits lower in a wider V: this one is near the gels' bottom
-            skill.theta = max(_TH_MIN, skill.theta - np.deg2rad(prm["theta_rate_deg_s"]) * dt)
+            skill.theta = max(th_min, skill.theta - np.deg2rad(prm["theta_rate_deg_s"]) * dt)
         elif shear and max(shear) > prm["shear_threshold_mm"]:
-            skill.theta = min(_TH_MAX, skill.theta + np.deg2rad(prm["theta_rate_deg_s"]) * dt)
+            skill.theta = min(th_max, skill.theta + np.deg2rad(prm["theta_rate_deg_s"]) * dt)
     elif ctl.tactile_seen_contact:
-        skill.theta = max(_TH_MIN, skill.theta - np.deg2rad(prm["theta_rate_deg_s"]) * dt)
+        skill.theta = max(th_min, skill.theta - np.deg2rad(prm["theta_rate_deg_s"]) * dt)
     if r.new:
         # (time s, theta before/after rad, good, max shear mm, contact area mm^2,
         #  in-plane rz / out-of-plane ry rad (None without good contact), R_adjust rx rad)
@@ -77,6 +76,12 @@ def _tactile_step(skill, dt: float) -> None:
 
 _FEEDBACK_PARAMS = (
     Param("tactile", "bool", default=True, doc="use the tactile feedback (off: open loop)"),
+    Param("theta_min_deg", "float", unit="deg", default=15.0, min=0.0, max=50.0,
+          doc="smallest gripping angle (the paper's 15 deg); a light cable that ParallelToV "
+              "found to lose contact below it is held more loosely than it can be sensed "
+              "(docs/skills.md, session 11)"),
+    Param("theta_max_deg", "float", unit="deg", default=50.0, min=15.0, max=60.0,
+          doc="largest gripping angle (the paper's 50 deg)"),
     Param("shear_threshold_mm", "float", unit="mm", default=0.3, min=0.0, max=5.0,
           doc="marker shear above which the gripping angle opens"),
     Param("theta_rate_deg_s", "float", unit="deg/s", default=10.0, min=0.0, max=100.0,
@@ -142,7 +147,8 @@ class FollowWhileHolding(ControlledSkill):
         else:
             self.distance = prm["distance_m"]
         self.theta = np.deg2rad(prm["theta_deg"]) if prm["theta_deg"] > 0 else \
-            float(np.clip(ctl.theta_rad, _TH_MIN, _TH_MAX))
+            float(np.clip(ctl.theta_rad, np.deg2rad(prm["theta_min_deg"]),
+                          np.deg2rad(prm["theta_max_deg"])))
         self.t_good = self.backend.time_s()
         self.t_both = self.backend.time_s()
         self.t_last = self.backend.time_s()
@@ -155,6 +161,10 @@ class FollowWhileHolding(ControlledSkill):
         now = self.backend.time_s()
         dt = now - self.t_last
         self.t_last = now
+        if prm["theta_min_deg"] > prm["theta_max_deg"]:
+            self.feedback_message = (f"theta_min_deg {prm['theta_min_deg']:g} is above "
+                                     f"theta_max_deg {prm['theta_max_deg']:g}: expected min <= max")
+            return Status.FAILURE
         if prm["tactile"]:
             _tactile_step(self, dt)
             if ctl.tactile_seen_contact and now - self.t_good > prm["lost_timeout_s"]:

@@ -117,3 +117,55 @@ def test_the_v_closes_when_the_sensed_cable_nears_the_gels_bottom(close_below_mm
         assert ep.status == Status.SUCCESS, ep.root.tip().feedback_message
         assert out == 0 and gained >= 0.45
         assert theta_max < 46.0
+
+
+def _rope_follow(tmp_path, theta_min_deg: float, shear_threshold_mm: float):
+    """follow_while_holding.yaml on the 3 mm rope, 0.15 m at 0.05 m/s, seed 0, with the
+    gripping-angle floor of ParallelToV and FollowWhileHolding and the shear threshold set."""
+    text = (TREES / "follow_while_holding.yaml").read_text().replace(
+        "distance: 0.5", "distance: 0.15").replace("preset: usb", "preset: rope").replace(
+        "- skill: ParallelToV", f"- skill: ParallelToV\n      params: {{theta_min_deg: {theta_min_deg}}}"
+    ).replace("speed_m_s: $constants.speed,",
+              f"speed_m_s: $constants.speed, theta_min_deg: {theta_min_deg}, "
+              f"shear_threshold_mm: {shear_threshold_mm},")
+    assert text.count(f"theta_min_deg: {theta_min_deg}") == 2
+    path = tmp_path / f"rope_{theta_min_deg:g}.yaml"
+    path.write_text(text)
+    return run_tree(path, seed=0, max_sim_s=40.0)
+
+
+@pytest.mark.parametrize("theta_min_deg, shear_threshold_mm", [(15.0, 0.3), (8.0, 0.5)])
+def test_a_thin_rope_is_sensed_when_the_v_may_close_to_where_it_keeps_contact(
+        theta_min_deg, shear_threshold_mm, tmp_path):
+    """The 6 g/m rope loads the V with little more than its weight: ParallelToV's own rule
+    finds contact on both pads only up to ~12 deg, and the paper's 15 deg floor then holds
+    the V wider than that, with 0.05-0.1 N on each gel and one estimate in five not good.
+    With the floor at 8 deg (and the shear threshold at 0.5 mm, so that the rope's deep,
+    short contact does not keep reopening the V) the V sits at 10-12 deg and >= 90 % of the
+    estimates are good (docs/skills.md, session 11). Ground truth: the rope stays between
+    the pads either way."""
+    ep = _rope_follow(tmp_path, theta_min_deg, shear_threshold_mm)
+    assert ep.status == Status.SUCCESS, ep.root.tip().feedback_message
+    gained, out = followed_m(ep, "FollowWhileHolding")
+    assert out == 0 and gained >= 0.13
+    follow = next(n for n in ep.root.iterate() if n.name == "FollowWhileHolding")
+    good = float(np.mean([row[3] for row in follow.trace]))
+    theta = np.rad2deg([row[2] for row in follow.trace])
+    if theta_min_deg == 15.0:
+        assert theta.min() >= 15.0 - 1e-9
+        assert good < 0.86, good
+    else:
+        assert theta.min() < 13.0 and theta.max() < 15.0
+        assert good >= 0.90, good
+
+
+def test_a_gripping_angle_floor_above_the_ceiling_fails_with_the_two_values(tmp_path):
+    text = (TREES / "follow_while_holding.yaml").read_text().replace(
+        "speed_m_s: $constants.speed,",
+        "speed_m_s: $constants.speed, theta_min_deg: 40, theta_max_deg: 30,")
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    ep = run_tree(path, seed=0, max_sim_s=40.0)
+    assert ep.status == Status.FAILURE
+    msg = ep.root.tip().feedback_message
+    assert "theta_min_deg 40" in msg and "theta_max_deg 30" in msg
