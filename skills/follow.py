@@ -77,8 +77,8 @@ def _tactile_step(skill, dt: float) -> None:
 _FEEDBACK_PARAMS = (
     Param("tactile", "bool", default=True, doc="use the tactile feedback (off: open loop)"),
     Param("theta_min_deg", "float", unit="deg", default=15.0, min=0.0, max=50.0,
-          doc="smallest gripping angle (the paper's 15 deg); a light cable that ParallelToV "
-              "found to lose contact below it is held more loosely than it can be sensed "
+          doc="smallest gripping angle (the paper's 15 deg); a thin cable whose contact "
+              "ParallelToV finds ending below it is then held wider than it is sensed well "
               "(docs/skills.md, session 11)"),
     Param("theta_max_deg", "float", unit="deg", default=50.0, min=15.0, max=60.0,
           doc="largest gripping angle (the paper's 50 deg)"),
@@ -132,6 +132,7 @@ class FollowWhileHolding(ControlledSkill):
         outputs=(Port("followed_m", "float", unit="m", doc="distance moved by the hand"),
                  Port("theta_out_deg", "float", unit="deg", doc="gripping angle at the end"),
                  GRASP_OUT),
+        ordered=(("theta_min_deg", "theta_max_deg"),),
     )
 
     def start(self) -> None:
@@ -161,10 +162,6 @@ class FollowWhileHolding(ControlledSkill):
         now = self.backend.time_s()
         dt = now - self.t_last
         self.t_last = now
-        if prm["theta_min_deg"] > prm["theta_max_deg"]:
-            self.feedback_message = (f"theta_min_deg {prm['theta_min_deg']:g} is above "
-                                     f"theta_max_deg {prm['theta_max_deg']:g}: expected min <= max")
-            return Status.FAILURE
         if prm["tactile"]:
             _tactile_step(self, dt)
             if ctl.tactile_seen_contact and now - self.t_good > prm["lost_timeout_s"]:

@@ -302,6 +302,7 @@ class ParallelToV(ControlledSkill):
         ),
         inputs=(GRASP_IN,),
         outputs=(Port("theta_deg", "float", unit="deg", doc="initial gripping angle"), GRASP_OUT),
+        ordered=(("theta_min_deg", "theta_max_deg"),),
     )
 
     def start(self) -> None:

@@ -273,6 +273,9 @@ class NodeParser:
                                     f"({p.describe_type()}: {p.doc}); add params: {{{p.name}: ...}}")
             else:
                 params[p.name] = p.coerce(p.default, f"{sk.mark}: default of {spec.name}.{p.name}")
+        bad = spec.order_error(params)
+        if bad is not None:
+            raise _err(marks.get(bad[0], sk.mark), bad[1])
         ir.params = params
         ports: dict[str, str] = {}
         if "ports" in m.value:

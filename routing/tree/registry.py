@@ -341,12 +341,24 @@ class SkillSpec:
     inputs: tuple[Port, ...] = ()
     outputs: tuple[Port, ...] = ()
     group: str = "skills"
+    #: pairs (low, high) of numeric parameters that must satisfy low <= high
+    ordered: tuple[tuple[str, str], ...] = ()
 
     def param(self, name: str) -> Param | None:
         return next((p for p in self.params if p.name == name), None)
 
     def port(self, name: str) -> Port | None:
         return next((p for p in self.inputs + self.outputs if p.name == name), None)
+
+    def order_error(self, params: dict[str, Any]) -> tuple[str, str] | None:
+        """(name of the offending parameter, message) for the first ``ordered`` pair that
+        ``params`` (resolved values) breaks, else None."""
+        for lo, hi in self.ordered:
+            a, b = params.get(lo), params.get(hi)
+            if a is not None and b is not None and a > b:
+                return lo, (f"{self.name}.{lo} = {a!r} is above {self.name}.{hi} = {b!r}: "
+                            f"expected {lo} <= {hi}")
+        return None
 
     def check(self) -> None:
         """Raise ConfigError when the declaration itself is inconsistent."""
@@ -381,6 +393,16 @@ class SkillSpec:
         for p in self.params:
             if p.default is not None:
                 p.coerce(p.default, f"{where}: default of {p.name}")
+        for pair in self.ordered:
+            for name in pair:
+                q = self.param(name)
+                if q is None or q.kind not in ("float", "int"):
+                    raise ConfigError(f"{where}: ordered pair {pair}: {name!r} is not a float "
+                                      f"or int parameter")
+        defaults = {p.name: p.default for p in self.params}
+        bad = self.order_error(defaults)
+        if bad is not None:
+            raise ConfigError(f"{where}: defaults: {bad[1]}")
 
     def resolve_params(self, given: dict[str, Any], where: str = "") -> dict[str, Any]:
         """Check and convert parameter values; fill defaults. Errors name the parameter."""
@@ -398,6 +420,9 @@ class SkillSpec:
                                   f"({p.describe_type()}: {p.doc})")
             else:
                 out[p.name] = p.coerce(p.default, f"{prefix}: parameter {p.name}")
+        bad = self.order_error(out)
+        if bad is not None:
+            raise ConfigError(f"{prefix}: {bad[1]}")
         return out
 
     def describe(self) -> str:
@@ -417,6 +442,8 @@ class SkillSpec:
             if p.unit:
                 extra.append("units " + ", ".join(compatible_units(p.unit)))
             lines.append(f"    {p.name}: {p.describe_type()}  ({'; '.join(extra)})  {p.doc}")
+        for lo, hi in self.ordered:
+            lines.append(f"  constraint: {lo} <= {hi}")
         for label, ports in (("inputs", self.inputs), ("outputs", self.outputs)):
             lines.append(f"  {label}:" if ports else f"  {label}: (none)")
             for port in ports:

@@ -159,13 +159,24 @@ def test_a_thin_rope_is_sensed_when_the_v_may_close_to_where_it_keeps_contact(
         assert good >= 0.90, good
 
 
-def test_a_gripping_angle_floor_above_the_ceiling_fails_with_the_two_values(tmp_path):
+def test_a_gripping_angle_floor_above_the_ceiling_is_refused_where_it_is_written(tmp_path):
+    from routing.errors import ConfigError
+    from routing.tree.loader import load_tree
+
     text = (TREES / "follow_while_holding.yaml").read_text().replace(
         "speed_m_s: $constants.speed,",
-        "speed_m_s: $constants.speed, theta_min_deg: 40, theta_max_deg: 30,")
+        "speed_m_s: $constants.speed, theta_min_deg: 40, theta_max_deg: 30,").replace(
+        "- skill: ParallelToV", "- skill: ParallelToV\n      params: {theta_min_deg: 20}")
     path = tmp_path / "bad.yaml"
     path.write_text(text)
-    ep = run_tree(path, seed=0, max_sim_s=40.0)
-    assert ep.status == Status.FAILURE
-    msg = ep.root.tip().feedback_message
-    assert "theta_min_deg 40" in msg and "theta_max_deg 30" in msg
+    line = next(i for i, t in enumerate(text.splitlines(), 1) if "theta_min_deg: 40" in t)
+    with pytest.raises(ConfigError, match=rf"bad.yaml:{line}:\d+: FollowWhileHolding.theta_min_deg = "
+                                          r"40.0 is above FollowWhileHolding.theta_max_deg = 30.0: "
+                                          r"expected theta_min_deg <= theta_max_deg"):
+        load_tree(path)
+    text = text.replace("theta_min_deg: 40, theta_max_deg: 30,", "").replace(
+        "{theta_min_deg: 20}", "{theta_min_deg: 20, theta_max_deg: 18}")
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=r"ParallelToV.theta_min_deg = 20.0 is above "
+                                          r"ParallelToV.theta_max_deg = 18.0"):
+        load_tree(path)

@@ -99,6 +99,30 @@ def test_register_rejects_bad_declarations():
         register_skill(NoSpec)
 
 
+def test_ordered_parameters_are_checked_in_the_declaration_and_in_the_values():
+    lo_hi = (Param("lo", "float", default=1.0), Param("hi", "float", default=2.0))
+
+    class BadPair(Skill):
+        SPEC = _spec(params=lo_hi, ordered=(("lo", "nope"),))
+
+    with pytest.raises(ConfigError, match=r"ordered pair \('lo', 'nope'\): 'nope' is not a "
+                                          r"float or int parameter"):
+        register_skill(BadPair)
+
+    class BadDefaults(Skill):
+        SPEC = _spec(params=lo_hi, ordered=(("hi", "lo"),))
+
+    with pytest.raises(ConfigError, match=r"defaults: Tmp.hi = 2.0 is above Tmp.lo = 1.0: "
+                                          r"expected hi <= lo"):
+        register_skill(BadDefaults)
+
+    spec = _spec(params=lo_hi, ordered=(("lo", "hi"),))
+    assert spec.resolve_params({"lo": 2.0}) == {"lo": 2.0, "hi": 2.0}
+    with pytest.raises(ConfigError, match=r"^w: Tmp.lo = 3.0 is above Tmp.hi = 2.0: expected "
+                                          r"lo <= hi$"):
+        spec.resolve_params({"lo": 3.0}, "w")
+
+
 def test_two_classes_with_one_name_are_an_error():
     class A(Skill):
         SPEC = _spec(name="Twice")
