@@ -175,6 +175,7 @@ class InContact(ControlledSkill):
         doc="SUCCESS when the tactile estimate reports good contact on both pads (without "
             "tactile data: the measured finger gap says something is held), else FAILURE.",
         params=_CONTACT_PARAMS,
+        ordered=(("min_gap_m", "max_gap_m"),),
     )
 
     def update(self) -> Status:
@@ -193,6 +194,7 @@ class CableLost(ControlledSkill):
         params=(*_CONTACT_PARAMS,
                 Param("for_s", "float", unit="s", default=0.2, min=0.0, max=10.0,
                       doc="how long contact must be missing")),
+        ordered=(("min_gap_m", "max_gap_m"),),
     )
 
     def start(self) -> None:

@@ -92,6 +92,7 @@ class RobustGrasp(ControlledSkill):
                       doc="offset of the cable from the gel centre (sensor 0's y) that the "
                           "re-centring corrected; 0 when none was needed"),
                  GRASP_OUT),
+        ordered=(("min_gap_m", "max_gap_m"), ("min_gap_tactile_m", "max_gap_m")),
     )
 
     def start(self) -> None:
