@@ -3,7 +3,8 @@ engines (routing.sweep: local process pool or Ray).
 
 NAME: ``table1`` (Sec. IV-C-1, sim/experiments/table1.py), ``shape`` (IV-B), ``dlos``
 (IV-C-2), ``speeds`` (IV-C-3), ``lifted`` (IV-C-4, tactile on / off), ``routing`` (Fig. 10)
-(sim/experiments/paper.py), the diagnostics ``shape_curved`` and ``dlos_straight``, or
+(sim/experiments/paper.py), the diagnostics ``shape_curved``, ``dlos_straight`` and
+``lifted_presets``, or
 ``all`` (table1 and the five paper experiments, each in ``--out/NAME/``).
 """
 
@@ -17,9 +18,9 @@ from routing.errors import ConfigError, choices
 #: routing experiment names -> sim/experiments/paper.py EXPERIMENTS keys
 PAPER_NAMES = {"shape": "shape", "dlos": "dlos", "speeds": "speeds", "lifted": "lifted",
                "routing": "routing", "shape_curved": "shape_curved",
-               "dlos_straight": "dlos_straight"}
+               "dlos_straight": "dlos_straight", "lifted_presets": "lifted_presets"}
 NAMES = ("table1", "shape", "dlos", "speeds", "lifted", "routing", "all", "shape_curved",
-         "dlos_straight")
+         "dlos_straight", "lifted_presets")
 ALL = ("table1", "shape", "dlos", "speeds", "lifted", "routing")
 
 

@@ -20,7 +20,8 @@ holds (listed per experiment in the output): the harness's instead of the tree's
 ``shape``, ``dlos`` and ``speeds`` (the trees' criteria are tuned to their own scene, e.g.
 ``fraction_between_pads`` counts the grasping time, which is most of a 0.10 m/s run); the
 tree's own plus the harness's for ``tactile`` and ``routing``. ``dlos_straight`` (not in
-the paper) is a diagnostic: the five presets on the tree's straight cable.
+the paper) is a diagnostic: the five presets on the tree's straight cable; so is
+``lifted_presets``: IV-C-4's two cells on each of the five presets.
 Every trial is one task of the sweep engines (``routing.sweep.run_tasks``: local process
 pool or Ray). Usage::
 
@@ -146,17 +147,26 @@ def _follow_cell(label: str, preset: str, speed_m_s: float, curved: bool, paper:
     return Cell(label, paper, make)
 
 
-def _tactile_cell(on: bool) -> Cell:
+def _tactile_cell(on: bool, preset: str | None = None) -> Cell:
+    """IV-C-4's cell (tactile ``on`` or off); ``preset`` replaces the tree's cable (the
+    ``lifted_presets`` diagnostic), None keeps it."""
     tree = TREES / "lifted_follow.yaml"
 
     def make(seed: int) -> tuple[dict[str, Any], dict[str, Any]]:
         yaw_deg = 90.0 + float(_rng(seed, 4).uniform(-1, 1)) * LIFTED_YAW_SPREAD_DEG
-        doc = common.tree_with_overrides(
-            tree, params={"tactile": on},
-            scene={"clamp": {"yaw_rad": math.radians(yaw_deg)}})
-        return _with_criteria(doc, LIFTED_CRITERIA, True), {"tactile": on, "clamp_yaw_deg": yaw_deg}
+        scene: dict[str, Any] = {"clamp": {"yaw_rad": math.radians(yaw_deg)}}
+        if preset is not None:
+            scene["cable"] = {"preset": preset}
+        doc = common.tree_with_overrides(tree, params={"tactile": on}, scene=scene)
+        info = {"tactile": on, "clamp_yaw_deg": yaw_deg}
+        if preset is not None:
+            info["preset"] = preset
+        return _with_criteria(doc, LIFTED_CRITERIA, True), info
 
-    return Cell("tactile on" if on else "tactile off", "5/5" if on else "fails", make)
+    label = "tactile on" if on else "tactile off"
+    if preset is None:
+        return Cell(label, "5/5" if on else "fails", make)
+    return Cell(f"{preset} {label}", "-", make)
 
 
 def _routing_cell() -> Cell:
@@ -211,6 +221,11 @@ EXPERIMENTS: dict[str, Experiment] = {
         f"trees/lifted_follow.yaml (its direction, speed and distance), clamp yaw 90 deg + "
         f"U(-{LIFTED_YAW_SPREAD_DEG:g}, {LIFTED_YAW_SPREAD_DEG:g}) deg from the trial seed (the "
         f"controller does not know the fixed end)", [_tactile_cell(True), _tactile_cell(False)]),
+    "lifted_presets": Experiment(
+        "lifted_presets", "Diagnostic (not in the paper): IV-C-4 on every preset",
+        TREES / "lifted_follow.yaml", LIFTED_CRITERIA,
+        "as lifted, with the cable's preset replaced by each of the five",
+        [_tactile_cell(on, p) for p in PRESETS for on in (True, False)]),
     "routing": Experiment(
         "routing", "Fig. 10 simplified cable routing", TREES / "cable_routing.yaml",
         ROUTING_CRITERIA,
