@@ -275,7 +275,8 @@ class NodeParser:
                 params[p.name] = p.coerce(p.default, f"{sk.mark}: default of {spec.name}.{p.name}")
         bad = spec.order_error(params)
         if bad is not None:
-            raise _err(marks.get(bad[0], sk.mark), bad[1])
+            # at the value the tree wrote (the low one first), else at the skill
+            raise _err(marks.get(bad[0]) or marks.get(bad[1]) or sk.mark, bad[2])
         ir.params = params
         ports: dict[str, str] = {}
         if "ports" in m.value:

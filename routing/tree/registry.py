@@ -350,14 +350,14 @@ class SkillSpec:
     def port(self, name: str) -> Port | None:
         return next((p for p in self.inputs + self.outputs if p.name == name), None)
 
-    def order_error(self, params: dict[str, Any]) -> tuple[str, str] | None:
-        """(name of the offending parameter, message) for the first ``ordered`` pair that
-        ``params`` (resolved values) breaks, else None."""
+    def order_error(self, params: dict[str, Any]) -> tuple[str, str, str] | None:
+        """(low name, high name, message) of the first ``ordered`` pair that ``params``
+        (resolved values) breaks, else None."""
         for lo, hi in self.ordered:
             a, b = params.get(lo), params.get(hi)
             if a is not None and b is not None and a > b:
-                return lo, (f"{self.name}.{lo} = {a!r} is above {self.name}.{hi} = {b!r}: "
-                            f"expected {lo} <= {hi}")
+                return lo, hi, (f"{self.name}.{lo} = {a!r} is above {self.name}.{hi} = {b!r}: "
+                                f"expected {lo} <= {hi}")
         return None
 
     def check(self) -> None:
@@ -402,7 +402,7 @@ class SkillSpec:
         defaults = {p.name: p.default for p in self.params}
         bad = self.order_error(defaults)
         if bad is not None:
-            raise ConfigError(f"{where}: defaults: {bad[1]}")
+            raise ConfigError(f"{where}: defaults: {bad[2]}")
 
     def resolve_params(self, given: dict[str, Any], where: str = "") -> dict[str, Any]:
         """Check and convert parameter values; fill defaults. Errors name the parameter."""
@@ -422,7 +422,7 @@ class SkillSpec:
                 out[p.name] = p.coerce(p.default, f"{prefix}: parameter {p.name}")
         bad = self.order_error(out)
         if bad is not None:
-            raise ConfigError(f"{prefix}: {bad[1]}")
+            raise ConfigError(f"{prefix}: {bad[2]}")
         return out
 
     def describe(self) -> str:
