@@ -31,7 +31,7 @@ from routing.geometry import rot_z
 from routing.tree.registry import Param, Port, SkillSpec, register_skill
 from skills.base import ControlledSkill, unit
 from skills.controller import MIN_GRASP_HEIGHT_M
-from skills.held_grasp import GRASP_IN, GRASP_OUT
+from skills.held_grasp import GRASP_IN, GRASP_OUT, THETA_RANGE_ORDER, THETA_RANGE_PARAMS
 
 
 def _tactile_step(skill, dt: float) -> None:
@@ -40,7 +40,7 @@ def _tactile_step(skill, dt: float) -> None:
     r = ctl.tactile()
     if r is None:
         return
-    th_min, th_max = np.deg2rad(prm["theta_min_deg"]), np.deg2rad(prm["theta_max_deg"])
+    th_min, th_max = skill.theta_range
     est = r.estimate
     now = skill.backend.time_s()
     if est.good_contact or max(est.n_points) > 0:
@@ -76,12 +76,7 @@ def _tactile_step(skill, dt: float) -> None:
 
 _FEEDBACK_PARAMS = (
     Param("tactile", "bool", default=True, doc="use the tactile feedback (off: open loop)"),
-    Param("theta_min_deg", "float", unit="deg", default=15.0, min=0.0, max=50.0,
-          doc="smallest gripping angle (the paper's 15 deg); a thin cable whose contact "
-              "ParallelToV finds ending below it is then held wider than it is sensed well "
-              "(docs/skills.md, session 11)"),
-    Param("theta_max_deg", "float", unit="deg", default=50.0, min=15.0, max=60.0,
-          doc="largest gripping angle (the paper's 50 deg)"),
+    *THETA_RANGE_PARAMS,
     Param("shear_threshold_mm", "float", unit="mm", default=0.3, min=0.0, max=5.0,
           doc="marker shear above which the gripping angle opens"),
     Param("theta_rate_deg_s", "float", unit="deg/s", default=10.0, min=0.0, max=100.0,
@@ -132,7 +127,7 @@ class FollowWhileHolding(ControlledSkill):
         outputs=(Port("followed_m", "float", unit="m", doc="distance moved by the hand"),
                  Port("theta_out_deg", "float", unit="deg", doc="gripping angle at the end"),
                  GRASP_OUT),
-        ordered=(("theta_min_deg", "theta_max_deg"),),
+        ordered=THETA_RANGE_ORDER,
     )
 
     def start(self) -> None:
@@ -147,9 +142,10 @@ class FollowWhileHolding(ControlledSkill):
             self.distance = float(max(0.0, delta @ self.dir))
         else:
             self.distance = prm["distance_m"]
+        #: the gripping-angle range (rad)
+        self.theta_range = (np.deg2rad(prm["theta_min_deg"]), np.deg2rad(prm["theta_max_deg"]))
         self.theta = np.deg2rad(prm["theta_deg"]) if prm["theta_deg"] > 0 else \
-            float(np.clip(ctl.theta_rad, np.deg2rad(prm["theta_min_deg"]),
-                          np.deg2rad(prm["theta_max_deg"])))
+            float(np.clip(ctl.theta_rad, *self.theta_range))
         self.t_good = self.backend.time_s()
         self.t_both = self.backend.time_s()
         self.t_last = self.backend.time_s()

@@ -17,7 +17,7 @@ from py_trees.common import Status
 from routing.tree.registry import Param, Port, SkillSpec, register_skill
 from skills.base import ControlledSkill, Line
 from skills.controller import CENTRE_IN_TIP, MIN_GRASP_HEIGHT_M, V_POINT_IN_TIP
-from skills.held_grasp import GRASP_IN, GRASP_OUT
+from skills.held_grasp import GRASP_IN, GRASP_OUT, THETA_RANGE_ORDER, THETA_RANGE_PARAMS
 
 
 @register_skill
@@ -287,10 +287,7 @@ class ParallelToV(ControlledSkill):
             "opening); keep the last angle with good contact, within "
             "[theta_min, theta_max]. Without tactile contact the angle goes to default_theta_deg.",
         params=(
-            Param("theta_min_deg", "float", unit="deg", default=15.0, min=0.0, max=50.0,
-                  doc="smallest gripping angle"),
-            Param("theta_max_deg", "float", unit="deg", default=50.0, min=15.0, max=60.0,
-                  doc="largest gripping angle"),
+            *THETA_RANGE_PARAMS,
             Param("default_theta_deg", "float", unit="deg", default=30.0, min=15.0, max=50.0,
                   doc="angle used when the sensors give no contact information"),
             Param("rate_deg_s", "float", unit="deg/s", default=20.0, min=1.0, max=200.0,
@@ -303,7 +300,7 @@ class ParallelToV(ControlledSkill):
         ),
         inputs=(GRASP_IN,),
         outputs=(Port("theta_deg", "float", unit="deg", doc="initial gripping angle"), GRASP_OUT),
-        ordered=(("theta_min_deg", "theta_max_deg"),),
+        ordered=THETA_RANGE_ORDER,
     )
 
     def start(self) -> None:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from routing.tree.registry import Port, register_port_kind
+from routing.tree.registry import Param, Port, register_port_kind
 
 #: Grip modes: the V (force at the tips' bottoms) or a parallel grasp (at the gel centres).
 GRIP_MODES = ("v", "parallel")
@@ -86,3 +86,15 @@ GRASP_IN_OPTIONAL = Port("grasp_in", "grasp", required=False, default_key=HELD_G
 #: Output port of a skill that makes or changes the held grasp.
 GRASP_OUT = Port("grasp_out", "grasp", default_key=HELD_GRASP_KEY,
                  doc="the grasp this skill leaves held")
+
+#: The V's gripping-angle range (paper Sec. III-C: theta in [15, 50] deg), shared by
+#: ParallelToV and FollowWhileHolding, with the SkillSpec ``ordered`` pair that checks it.
+THETA_RANGE_PARAMS = (
+    Param("theta_min_deg", "float", unit="deg", default=15.0, min=0.0, max=50.0,
+          doc="smallest gripping angle (the paper's 15 deg); a thin cable whose contact "
+              "ParallelToV finds ending below it is then held wider than it is sensed well "
+              "(docs/skills.md, session 11)"),
+    Param("theta_max_deg", "float", unit="deg", default=50.0, min=15.0, max=60.0,
+          doc="largest gripping angle (the paper's 50 deg)"),
+)
+THETA_RANGE_ORDER = (("theta_min_deg", "theta_max_deg"),)
