@@ -15,8 +15,10 @@ Frames and names (docs/architecture.md): W world, H = ``palm_lower``; tip frames
 GelSight sensor frames (z = gel normal towards the other tip, y along the finger towards its
 base, x along the cable). The V (paper Sec. III-C): the tips' bottoms, the point
 :data:`V_POINT_IN_TIP` (12 mm below the sensor centre), are pressed together with
-``F_grip`` while the tips rotate by the gripping angle theta about their own x axes
-(``R_tip_in_H = R_adjust R_ref Rx(-theta)``, routing.ik.experiments).
+``F_grip`` while each tip rotates by half the gripping angle theta about its own x axis,
+so that theta is the angle between the two gels, the opening of the V (paper Sec. III-C:
+"the angle of the V shape (i.e., gripping angle theta)"): ``R_tip_in_H = R_adjust R_ref
+Rx(-theta / 2)``.
 
 Only routing.backend / routing.ik / routing.force / routing.tactile are used: no MuJoCo, no
 simulation, no ground truth.
@@ -222,14 +224,14 @@ class ArmHandController:
         return {t: Th_inv @ poses[t] for t in (INDEX_TIP_FRAME, THUMB_TIP_FRAME)}
 
     def grip_angle_rad(self, q_rad: np.ndarray | None = None) -> float:
-        """Gripping angle (rad): mean rotation of the tips about their own x axes from the
-        reference configuration, + = tops open (the Rx(-theta) convention)."""
+        """Gripping angle (rad), the V's opening: the sum of the tips' rotations about their
+        own x axes from the reference configuration, + = tops open (each tip Rx(-theta / 2))."""
         tips = self.tip_in_hand(q_rad)
         out = []
         for t, T in tips.items():
             D = self.ref_tip_in_hand[t][:3, :3].T @ T[:3, :3]
             out.append(-np.arctan2(D[2, 1], D[1, 1]))
-        return float(np.mean(out))
+        return float(np.sum(out))
 
     def bottoms_gap_m(self, q_rad: np.ndarray | None = None) -> float:
         """Distance between the two tips' bottom points (m)."""
@@ -240,8 +242,9 @@ class ArmHandController:
 
     # ------------------------------------------------------------------ objectives
     def tip_rotation_in_hand(self, tip: str, theta_rad: float, r_adjust: np.ndarray) -> np.ndarray:
-        """Target rotation of ``tip`` in H: R_adjust R_ref Rx(-theta)."""
-        return r_adjust @ self.ref_tip_in_hand[tip][:3, :3] @ rot_x(-theta_rad)
+        """Target rotation of ``tip`` in H: R_adjust R_ref Rx(-theta / 2); ``theta_rad`` is the
+        gripping angle, the angle between the two gels."""
+        return r_adjust @ self.ref_tip_in_hand[tip][:3, :3] @ rot_x(-0.5 * theta_rad)
 
     @staticmethod
     def adjust_rotation(rx_rad: float = 0.0, rz_rad: float = 0.0) -> np.ndarray:
@@ -254,7 +257,7 @@ class ArmHandController:
         """IK objectives of the V (as the paper's V-shape task): the tips' bottoms together
         (or ``bottoms_gap_m`` apart along the grip axis, while a V is being formed from a
         parallel grasp) around ``bottom_w`` (W, m), H's orientation ``hand_rot_w`` (3x3, W),
-        each tip rotated in H to R_adjust(rx, rz) R_ref Rx(-theta); the arm moves to hold
+        each tip rotated in H to R_adjust(rx, rz) R_ref Rx(-theta / 2); the arm moves to hold
         the bottom in place."""
         Ra = self.adjust_rotation(rx_rad, rz_rad)
         g = max(0.0, float(bottoms_gap_m))

@@ -118,7 +118,7 @@ class FollowWhileHolding(ControlledSkill):
                   doc="stop position of the V's bottom in W; [0, 0, 0] = use distance_m"),
             Param("f_grip_n", "float", unit="N", default=1.0, min=0.1, max=3.0,
                   doc="constant grip force at the V's bottom"),
-            Param("theta_deg", "float", unit="deg", default=0.0, min=0.0, max=50.0,
+            Param("theta_deg", "float", unit="deg", default=0.0, min=0.0, max=100.0,
                   doc="gripping angle; 0 = keep the current one (from ParallelToV)"),
             *_FEEDBACK_PARAMS,
         ),

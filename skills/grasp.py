@@ -288,7 +288,7 @@ class ParallelToV(ControlledSkill):
             "[theta_min, theta_max]. Without tactile contact the angle goes to default_theta_deg.",
         params=(
             *THETA_RANGE_PARAMS,
-            Param("default_theta_deg", "float", unit="deg", default=30.0, min=15.0, max=50.0,
+            Param("default_theta_deg", "float", unit="deg", default=30.0, min=15.0, max=100.0,
                   doc="angle used when the sensors give no contact information"),
             Param("rate_deg_s", "float", unit="deg/s", default=20.0, min=1.0, max=200.0,
                   doc="opening rate of the gripping angle"),
@@ -443,7 +443,7 @@ class VToParallel(ControlledSkill):
                   doc="wait after closing"),
             Param("cable_diameter_m", "float", unit="m", default=0.004, min=0.0005, max=0.03,
                   doc="cable diameter, to find its height in the V"),
-            Param("narrow_deg", "float", unit="deg", default=0.0, min=0.0, max=50.0,
+            Param("narrow_deg", "float", unit="deg", default=0.0, min=0.0, max=100.0,
                   doc="first narrow the V to this gripping angle about its bottoms over "
                       "narrow_s (only when it is wider): the walls lift the cable towards the "
                       "gel centres before the pads close on it; 0 = close at once"),

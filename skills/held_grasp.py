@@ -87,14 +87,16 @@ GRASP_IN_OPTIONAL = Port("grasp_in", "grasp", required=False, default_key=HELD_G
 GRASP_OUT = Port("grasp_out", "grasp", default_key=HELD_GRASP_KEY,
                  doc="the grasp this skill leaves held")
 
-#: The V's gripping-angle range (paper Sec. III-C: theta in [15, 50] deg), shared by
-#: ParallelToV and FollowWhileHolding, with the SkillSpec ``ordered`` pair that checks it.
+#: The V's gripping-angle range (paper Sec. III-C: theta, the angle between the gels, in
+#: [15, 50] deg), shared by ParallelToV and FollowWhileHolding, with the SkillSpec
+#: ``ordered`` pair that checks it.
 THETA_RANGE_PARAMS = (
-    Param("theta_min_deg", "float", unit="deg", default=15.0, min=0.0, max=50.0,
-          doc="smallest gripping angle (the paper's 15 deg); a thin cable whose contact "
-              "ParallelToV finds ending below it is then held wider than it is sensed well "
-              "(docs/skills.md, session 11)"),
-    Param("theta_max_deg", "float", unit="deg", default=50.0, min=15.0, max=60.0,
-          doc="largest gripping angle (the paper's 50 deg)"),
+    Param("theta_min_deg", "float", unit="deg", default=15.0, min=0.0, max=100.0,
+          doc="smallest gripping angle, the angle between the gels (the paper's 15 deg); a "
+              "thin cable whose contact ParallelToV finds ending below it is then held wider "
+              "than it is sensed well (docs/skills.md, sessions 11-12)"),
+    Param("theta_max_deg", "float", unit="deg", default=50.0, min=15.0, max=100.0,
+          doc="largest gripping angle (the paper's 50 deg; up to 100, each tip turned by 50 "
+              "deg as in the IK experiment)"),
 )
 THETA_RANGE_ORDER = (("theta_min_deg", "theta_max_deg"),)

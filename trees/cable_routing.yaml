@@ -56,19 +56,26 @@ tree:
   sequence:
     - skill: RobustGrasp
       params: {point_m: $points.grasp_guess}
+    # The V here opens 30-100 deg between the gels: twice the paper's 15-50 deg, the opening
+    # this demo's place and seat check were measured with (until session 12 the controller
+    # turned each tip by theta). In the paper's V the light rope is sensed better but is
+    # dragged out of the clip or not seated more often: 89 against 94 / 100 (docs/skills.md,
+    # session 12)
     - skill: ParallelToV
+      params: {theta_min_deg: 30.0, theta_max_deg: 100.0, default_theta_deg: 60.0, rate_deg_s: 40.0}
     - skill: FollowWhileHolding
       name: follow_to_position
       # close_below_mm 0: the V does not close on a low cable here (FollowWhileHolding's
       # default 7 mm): over the 100 episodes it gave the same 93 / 100, rope 80 then ending
       # out of the grasp with the tree's SUCCESS (docs/experiments.md, session 9)
       params: {direction: [0, 1, 0], speed_m_s: $constants.speed, target_m: $points.follow_to,
-               close_below_mm: 0.0}
+               close_below_mm: 0.0, theta_min_deg: 30.0, theta_max_deg: 100.0,
+               theta_rate_deg_s: 20.0}
     - skill: VToParallel
-      params: {narrow_deg: 15.0}
-      # narrow the V to 15 deg before closing: the walls lift a rope followed at a wider
-      # angle towards the gel centres (closed from 26 deg it sat 5-6 mm below them and left
-      # the grasp in the second press's draw; session 8)
+      params: {narrow_deg: 30.0}
+      # narrow the V to 30 deg before closing: the walls lift a rope followed at a wider
+      # angle towards the gel centres (closed from 52 deg it sat 5-6 mm below them and left
+      # the grasp in the second press's draw; session 8, where the angles read half)
     - skill: PlaceOnFixture
       params: {fixture_m: $points.clip_b, slot_direction: $vectors.clip_b_slot, offset_m: 0.03, press_height_m: 0.022, carry_height_m: 0.08, press_s: 1.0,
                attempts: 2, pull_on: retry, pull_m: 0.06, pull_force_n: 0.6,
@@ -80,7 +87,9 @@ tree:
       # pulled into the clip taut (3 cm / 0.3 N left ropes 11 and 83 on top; session 7)
     - skill: ParallelToV
       name: back_to_v
+      params: {theta_min_deg: 30.0, theta_max_deg: 100.0, default_theta_deg: 60.0, rate_deg_s: 40.0}
     - skill: FollowWhileHolding
       name: follow_second_direction
       params: {direction: $vectors.leave_clip_b, speed_m_s: $constants.speed, distance_m: 0.2,
-               close_below_mm: 0.0}
+               close_below_mm: 0.0, theta_min_deg: 30.0, theta_max_deg: 100.0,
+               theta_rate_deg_s: 20.0}

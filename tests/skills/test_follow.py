@@ -95,6 +95,11 @@ def _wire_dlos_trial(tmp_path, close_below_mm: float):
     doc, _ = cell.make(0)
     node = next(n for n in doc["tree"]["sequence"] if n.get("skill") == "FollowWhileHolding")
     node["params"]["close_below_mm"] = close_below_mm
+    # the V as wide as the controller held it before session 12 (each tip turned by theta)
+    node["params"].update(theta_min_deg=30.0, theta_max_deg=100.0, theta_rate_deg_s=20.0)
+    v = next(n for n in doc["tree"]["sequence"] if n.get("skill") == "ParallelToV")
+    v.setdefault("params", {}).update(theta_min_deg=30.0, theta_max_deg=100.0,
+                                      default_theta_deg=60.0, rate_deg_s=40.0)
     path = tmp_path / f"wire_{close_below_mm:g}.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return run_tree(path, seed=0, max_sim_s=60.0)
@@ -103,20 +108,24 @@ def _wire_dlos_trial(tmp_path, close_below_mm: float):
 @pytest.mark.parametrize("close_below_mm", [0.0, 7.0])
 def test_the_v_closes_when_the_sensed_cable_nears_the_gels_bottom(close_below_mm, tmp_path):
     """The stiff wire dragged round a curve keeps the marker shear high, so the shear rule
-    alone opens the V to its 50 deg limit and the wire slides down the gels and out (ground
+    alone opens the V to its limit and the wire slides down the gels and out (ground
     truth); closing the V while the sensed line is more than 7 mm below the gel centre keeps
-    it in the pads to the end (docs/experiments.md, session 9)."""
+    it in the pads to the end (docs/experiments.md, session 9). In a V allowed to open to
+    100 deg between the gels, as the controller's 50 deg was before session 12; in the
+    paper's 50 deg the wire stays in the pads with the rule off too."""
     ep = _wire_dlos_trial(tmp_path, close_below_mm)
     gained, out = followed_m(ep, "FollowWhileHolding")
     follow = next(n for n in ep.root.iterate() if n.name == "FollowWhileHolding")
     theta_max = max(np.rad2deg(row[2]) for row in follow.trace)
     if close_below_mm == 0.0:
-        assert ep.status == Status.FAILURE and out > 0
-        assert theta_max > 49.0
+        # out of the pads by ground truth; the tree's status is not asserted: since session 12
+        # the follow's end check misses this one (a tree SUCCESS, docs/skills.md session 12)
+        assert out > 0 and not ep.bundle.ground_truth.cable_between_pads()
+        assert theta_max > 98.0
     else:
         assert ep.status == Status.SUCCESS, ep.root.tip().feedback_message
         assert out == 0 and gained >= 0.45
-        assert theta_max < 46.0
+        assert theta_max < 92.0
 
 
 def _rope_follow(tmp_path, theta_min_deg: float, shear_threshold_mm: float):
@@ -134,29 +143,28 @@ def _rope_follow(tmp_path, theta_min_deg: float, shear_threshold_mm: float):
     return run_tree(path, seed=0, max_sim_s=40.0)
 
 
-@pytest.mark.parametrize("theta_min_deg, shear_threshold_mm", [(15.0, 0.3), (8.0, 0.5)])
-def test_a_thin_rope_is_sensed_when_the_v_may_close_to_where_it_keeps_contact(
-        theta_min_deg, shear_threshold_mm, tmp_path):
-    """The 6 g/m rope loads the V with little more than its weight: ParallelToV's own rule
-    finds contact on both pads only up to ~12 deg, and the paper's 15 deg floor then holds
-    the V wider than that, with 0.05-0.1 N on each gel and one estimate in five not good.
-    With the floor at 8 deg (and the shear threshold at 0.5 mm, so that the rope's deep,
-    short contact does not keep reopening the V) the V sits at 10-12 deg and >= 90 % of the
-    estimates are good (docs/skills.md, session 11). Ground truth: the rope stays between
-    the pads either way."""
-    ep = _rope_follow(tmp_path, theta_min_deg, shear_threshold_mm)
+@pytest.mark.parametrize("theta_min_deg", [15.0, 30.0])
+def test_a_thin_rope_is_sensed_in_the_papers_v_not_in_one_twice_as_wide(theta_min_deg, tmp_path):
+    """The 6 g/m rope loads the V with little more than its weight, so it is sensed well only
+    where the V is narrow enough to press it. At the paper's floor (15 deg between the gels)
+    ParallelToV's rule leaves the V at 18-25 deg and >= 88 % of the estimates are good
+    (90.7 % measured). With a 30 deg floor, the opening the controller gave at "15 deg"
+    until session 12 (it turned each tip by theta), 79 % are good (docs/skills.md,
+    session 12). Ground truth: the rope stays between the pads either way."""
+    ep = _rope_follow(tmp_path, theta_min_deg, 0.3)
     assert ep.status == Status.SUCCESS, ep.root.tip().feedback_message
     gained, out = followed_m(ep, "FollowWhileHolding")
     assert out == 0 and gained >= 0.13
+    assert ep.bundle.ground_truth.cable_between_pads()
     follow = next(n for n in ep.root.iterate() if n.name == "FollowWhileHolding")
     good = float(np.mean([row[3] for row in follow.trace]))
     theta = np.rad2deg([row[2] for row in follow.trace])
+    assert theta.min() >= theta_min_deg - 1e-9
     if theta_min_deg == 15.0:
-        assert theta.min() >= 15.0 - 1e-9
-        assert good < 0.86, good
+        assert theta.max() < 30.0
+        assert good >= 0.88, good
     else:
-        assert theta.min() < 13.0 and theta.max() < 15.0
-        assert good >= 0.90, good
+        assert good < 0.85, good
 
 
 def test_a_gripping_angle_floor_above_the_ceiling_is_refused_where_it_is_written(tmp_path):

@@ -151,6 +151,37 @@ def test_parallel_to_v_angle_is_within_the_paper_range(tmp_path):
     assert ep.bundle.ground_truth.cable_between_pads()
 
 
+
+def test_the_gripping_angle_is_the_angle_between_the_gels(tmp_path):
+    """theta is the V's opening (paper Sec. III-C, "the angle of the V shape"): each tip turns
+    by theta / 2. Until session 12 each tip turned by theta, which opened the gels to ~2 theta
+    while ParallelToV's geometry (bottoms gap, VToParallel's cable height) took theta as the
+    opening."""
+    from sim.tactile_placeholder import sensor_poses_w
+    from skills.controller import controller_for
+
+    body = """  sequence:
+    - skill: RobustGrasp
+      params: {point_m: [0.40, -0.41, 0.048]}
+    - skill: ParallelToV
+"""
+    ep = run_tree(_tree(tmp_path, body), max_sim_s=15)
+    assert ep.status == Status.SUCCESS
+    b = ep.bundle.backend
+    theta_deg = float(np.rad2deg(next(n for n in ep.root.iterate() if n.name == "ParallelToV").final))
+    t0, t1 = sensor_poses_w(b.model, b.data)  # the sim's gel frames (z = gel normal)
+    between_gels_deg = float(np.rad2deg(np.arccos(np.clip(-t0[:3, 2] @ t1[:3, 2], -1.0, 1.0))))
+    assert 15.0 <= theta_deg <= 50.0
+    assert abs(between_gels_deg - theta_deg) < 4.0, (between_gels_deg, theta_deg)
+    # the controller's read-out from the finger joints says the same, to the 3-4 deg by which
+    # the reference configuration's gels are not parallel (28.4 against 25.4 deg measured)
+    assert abs(np.rad2deg(controller_for(b).grip_angle_rad()) - between_gels_deg) < 4.5
+
+#: The V of trees/cable_routing.yaml's ParallelToVs: 30-100 deg between the gels, as wide as
+#: the controller held the paper's 15-50 deg before session 12 (it turned each tip by theta).
+ROUTING_V = "{theta_min_deg: 30.0, theta_max_deg: 100.0, default_theta_deg: 60.0, rate_deg_s: 40.0}"
+
+
 ROPE_AT_THE_EDGE = """
 scene:
   cable: {preset: rope, length_m: 1.0}
@@ -176,14 +207,17 @@ def test_robust_grasp_recentres_a_cable_caught_by_the_gels_edge(tmp_path, recent
     """The rope beside the clamp lower than the guess (as in the randomized routing's rope
     seeds 4, 21, 83, 92, which failed later): the gels' lower edge catches it, 7.0 mm below
     the gel centres (ground truth; sensed 8.3 mm). Re-centred (open, move by the sensed
-    offset, close again) it lies 0.3 mm from them, and the V forms around it at 15 deg and
-    holds it; without the re-centring the V opens to 28 deg above it and it leaves the
-    pads."""
+    offset, close again) it lies 0.3 mm from them, and the V forms around it at the floor
+    and holds it; without the re-centring the V opens wide above it and it leaves the pads.
+    With the routing demo's V (`ROUTING_V`: 30-100 deg between the gels, the opening the
+    controller gave before session 12). In the paper's narrower V (15-50 deg) the rope
+    caught at the edge stays between the pads without the re-centring too."""
     path = tmp_path / "edge.yaml"
     path.write_text("version: 1\n" + ROPE_AT_THE_EDGE + "tree:\n  sequence:\n"
                     "    - skill: RobustGrasp\n"
                     f"      params: {{point_m: [0.40, -0.41, 0.051], recentre_mm: {recentre_mm}}}\n"
-                    "    - skill: ParallelToV\n")
+                    "    - skill: ParallelToV\n"
+                    f"      params: {ROUTING_V}\n")
     after_grasp: list[float] = []
 
     def hook(b, gt, leaf):
@@ -206,7 +240,7 @@ def test_robust_grasp_recentres_a_cable_caught_by_the_gels_edge(tmp_path, recent
         assert grasp.recentred_m is not None and grasp.recentred_m < -0.006  # sensed offset
         assert abs(after_grasp[0]) < 0.003     # the cable near the gel centres
         assert gt.cable_between_pads()
-        assert theta_deg < 20.0
+        assert theta_deg < 40.0
 
 
 class _ThumbLosesContact:

@@ -32,7 +32,7 @@ def test_speed_outside_the_paper_range_is_rejected_with_the_field(skills):
 
 def test_gripping_angle_limits_and_units(skills):
     with pytest.raises(ConfigError, match="theta_max_deg"):
-        skills["ParallelToV"](theta_max_deg=80)
+        skills["ParallelToV"](theta_max_deg=120)
     p = skills["ParallelToV"](default_theta_deg="0.5 rad")
     assert p.params["default_theta_deg"] == pytest.approx(np.rad2deg(0.5))
 

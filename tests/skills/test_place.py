@@ -98,9 +98,7 @@ def test_with_blank_tactile_frames_the_slip_check_falls_back_to_the_servo_forces
 
 
 #: the demo tree without VToParallel's narrowing (session 8's first change alone)
-NO_NARROWING = ("params: {narrow_deg: 15.0}", "params: {narrow_deg: 0.0}")
-NO_RECENTRING = ("params: {point_m: $points.grasp_guess}",
-                 "params: {point_m: $points.grasp_guess, recentre_mm: 0.0}")
+NO_NARROWING = ("params: {narrow_deg: 30.0}", "params: {narrow_deg: 0.0}")
 
 
 def _routing_episode(tmp_path, seed: int, *changes: tuple[str, str]):
@@ -120,53 +118,53 @@ def _routing_episode(tmp_path, seed: int, *changes: tuple[str, str]):
 
 
 def test_the_second_press_draws_a_rope_lying_on_the_clip_in(tmp_path):
-    """Episode 64 (rope) on the tree without VToParallel's narrowing (which lets the first
-    press seat it): the first press leaves the rope on top of clip_b and the slip check
-    says "not seated" (true by ground truth); the second press draws the grasp up to 6 cm
-    along the slot until the sensed pull reaches 0.6 N, which pulls the rope into the clip:
-    seated and the routing succeeds. With the session-6 draw (3 cm, 0.3 N) the rope stays
-    on top and the second check fails."""
-    r = _routing_episode(tmp_path, 64, NO_NARROWING)
+    """Episode 83 (rope): the first press leaves the rope on top of clip_b and the slip
+    check says "not seated"; the second press draws the grasp up to 6 cm along the slot
+    until the sensed pull reaches 0.6 N, which pulls the rope into the clip: seated and the
+    routing succeeds. With the session-6 draw (3 cm, 0.3 N) the rope never gets into the
+    clip (ground truth), and the tree even returns SUCCESS: the second check is fooled.
+    (Episode 64, this test's case before session 12, now seats on the first press.)"""
+    r = _routing_episode(tmp_path, 83)
     assert r["metrics"]["cable_preset"].startswith("rope")
     assert r["success"], r["reason"]
     assert "clip_b" in r["metrics"]["seated_fixtures"]
     assert r["node_durations"]["/sequence/PlaceOnFixture"]["sim_s"] > 10.0   # two presses
-    short = _routing_episode(tmp_path, 64, NO_NARROWING,
+    short = _routing_episode(tmp_path, 83,
                              ("pull_m: 0.06, pull_force_n: 0.6", "pull_m: 0.03, pull_force_n: 0.3"))
     assert not short["success"]
-    assert "PlaceOnFixture (cable not seated" in short["reason"], short["reason"]
-    assert "clip_b" not in short["metrics"]["ever_seated_fixtures"]
+    assert "clip_b" not in short["metrics"]["ever_seated_fixtures"], short["reason"]
 
 
 def test_the_press_holds_at_the_seat_so_the_flaps_close_over_a_rope(tmp_path):
-    """Episode 45 (rope): on the way down to the press 13 mm below clip_b's seat the rope is
+    """Episode 23 (rope): on the way down to the press 13 mm below clip_b's seat the rope is
     pressed in at the seat; going on down, its bend over the clip's end levers it back up
     through the still open flaps. With the hold at the seat's height (dwell_s) the flaps
-    close over it first: seated and the routing succeeds. Without the hold the clip is
-    empty at the end. (Both on the tree without VToParallel's narrowing and without
-    RobustGrasp's re-centring: either seats this rope without the hold too; the grasp
-    caught it 6.8 mm below the gel centre.)"""
-    r = _routing_episode(tmp_path, 45, NO_NARROWING, NO_RECENTRING)
+    close over it first: seated and the routing succeeds. Without the hold ground truth has
+    it in the clip on the way and out at the end (7 of the 23 ropes the tree seats end so
+    without the hold, session 12; the seat check is fooled and the tree returns SUCCESS).
+    (Episode 45, this test's case before session 12, is now seated without the hold too.)"""
+    r = _routing_episode(tmp_path, 23)
     assert r["metrics"]["cable_preset"].startswith("rope")
     assert r["success"], r["reason"]
     assert "clip_b" in r["metrics"]["seated_fixtures"]
-    straight = _routing_episode(tmp_path, 45, NO_NARROWING, NO_RECENTRING,
-                                ("dwell_s: 1.0", "dwell_s: 0.0"))
+    straight = _routing_episode(tmp_path, 23, ("dwell_s: 1.0", "dwell_s: 0.0"))
     assert not straight["success"]
+    assert "clip_b" in straight["metrics"]["ever_seated_fixtures"]
     assert "clip_b" not in straight["metrics"]["seated_fixtures"], straight["reason"]
 
 
 def test_narrowing_the_v_before_closing_keeps_a_rope_in_the_grasp_through_the_draw(tmp_path):
-    """Episode 80 (rope, followed at a wide V): VToParallel narrows the V to 15 deg before it
-    closes, which lifts the rope towards the gel centres; the second press's 6 cm draw then
-    pulls it into clip_b and the routing succeeds. Closed straight from the wide V the rope
-    sits lower in the pads, slides out past the gels' edge in the draw, and PlaceOnFixture
-    fails with no cable in the grasp (right by ground truth: never in the clip)."""
-    r = _routing_episode(tmp_path, 80)
+    """Episode 50 (rope, followed at a wide V): VToParallel narrows the V to 30 deg before it
+    closes, which lifts the rope towards the gel centres, and the routing succeeds. Closed
+    straight from the wide V the rope sits lower in the pads; it is pressed into clip_b but
+    comes back up with the fingers in the seat check's lift, and PlaceOnFixture fails (right
+    by ground truth: not in the clip at the end). (Episode 80, this test's case before
+    session 12, now fails the criteria either way: 0.147 m followed after the seat.)"""
+    r = _routing_episode(tmp_path, 50)
     assert r["metrics"]["cable_preset"].startswith("rope")
     assert r["success"], r["reason"]
     assert "clip_b" in r["metrics"]["seated_fixtures"]
-    wide = _routing_episode(tmp_path, 80, NO_NARROWING)
+    wide = _routing_episode(tmp_path, 50, NO_NARROWING)
     assert not wide["success"]
-    assert "no cable in the grasp at the press point" in wide["reason"], wide["reason"]
-    assert "clip_b" not in wide["metrics"]["ever_seated_fixtures"]
+    assert "PlaceOnFixture (cable not seated" in wide["reason"], wide["reason"]
+    assert "clip_b" not in wide["metrics"]["seated_fixtures"]
