@@ -135,24 +135,7 @@ def test_parallel_to_v_then_rigid_grasp_holds_the_cable(tmp_path):
     assert abs(gt.grasp_arc_length_m() - s0) < 0.025
 
 
-def test_parallel_to_v_angle_is_within_the_paper_range(tmp_path):
-    body = """  sequence:
-    - skill: RobustGrasp
-      params: {point_m: [0.40, -0.41, 0.048]}
-    - skill: ParallelToV
-"""
-    ep = run_tree(_tree(tmp_path, body), max_sim_s=15)
-    assert ep.status == Status.SUCCESS
-    from skills.controller import controller_for
-
-    ctl = controller_for(ep.bundle.backend)
-    measured = np.rad2deg(ctl.grip_angle_rad())
-    assert 15.0 - 2.0 <= measured <= 50.0 + 2.0  # measured from the finger joints
-    assert ep.bundle.ground_truth.cable_between_pads()
-
-
-
-def test_the_gripping_angle_is_the_angle_between_the_gels(tmp_path):
+def test_parallel_to_v_angle_is_within_the_paper_range_and_is_the_angle_between_the_gels(tmp_path):
     """theta is the V's opening (paper Sec. III-C, "the angle of the V shape"): each tip turns
     by theta / 2. Until session 12 each tip turned by theta, which opened the gels to ~2 theta
     while ParallelToV's geometry (bottoms gap, VToParallel's cable height) took theta as the
@@ -167,6 +150,7 @@ def test_the_gripping_angle_is_the_angle_between_the_gels(tmp_path):
 """
     ep = run_tree(_tree(tmp_path, body), max_sim_s=15)
     assert ep.status == Status.SUCCESS
+    assert ep.bundle.ground_truth.cable_between_pads()
     b = ep.bundle.backend
     theta_deg = float(np.rad2deg(next(n for n in ep.root.iterate() if n.name == "ParallelToV").final))
     t0, t1 = sensor_poses_w(b.model, b.data)  # the sim's gel frames (z = gel normal)
@@ -176,6 +160,7 @@ def test_the_gripping_angle_is_the_angle_between_the_gels(tmp_path):
     # the controller's read-out from the finger joints says the same, to the 3-4 deg by which
     # the reference configuration's gels are not parallel (28.4 against 25.4 deg measured)
     assert abs(np.rad2deg(controller_for(b).grip_angle_rad()) - between_gels_deg) < 4.5
+
 
 #: The V of trees/cable_routing.yaml's ParallelToVs: 30-100 deg between the gels, as wide as
 #: the controller held the paper's 15-50 deg before session 12 (it turned each tip by theta).
