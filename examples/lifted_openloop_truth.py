@@ -71,6 +71,9 @@ def run(seed: int, tactile_on: bool, max_sim_s: float = 45.0, servo: dict | None
             tf = load_tree(path)
             bundle = create(scene=tf.scene, seed=seed, tactile="gelsight")
     else:
+        from routing.app import compose
+
+        compose()  # registers the skills (the experiment's branch gets them from cell.make)
         tf, info = load_tree(tree, seed=seed), {"tree": str(tree)}
         bundle = create(scene=tf.scene, seed=seed, tactile="gelsight" if tactile_on else "placeholder",
                         **(tf.backend_options or {}))
