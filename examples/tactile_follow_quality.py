@@ -1,7 +1,7 @@
 """Contact quality while following, against the simulation's truth (docs/skills.md, issue 12).
 
     python examples/tactile_follow_quality.py --preset usb --speed 0.05 --distance 0.15
-    python examples/tactile_follow_quality.py --preset rope --theta-min-deg 8 --shear-threshold-mm 0.5
+    python examples/tactile_follow_quality.py --preset rope --theta-min-deg 30   # the demo's V floor
     python examples/tactile_follow_quality.py --table --seeds 0-4 --workers 2   # docs/skills.md
 
 Runs trees/follow_while_holding.yaml with the preset, speed and distance replaced and prints,
