@@ -29,9 +29,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from sim.experiments.paper import PRESETS  # noqa: E402
 from sim.tactile_placeholder import sensor_poses_w  # noqa: E402
 from skills.controller import controller_for  # noqa: E402
-from tests.skills.simtree import TREES, run_tree  # noqa: E402
+from tests.skills.simtree import follow_tree_text, run_tree  # noqa: E402
 
 HALF_GEL_M = (0.00715, 0.0093)
 
@@ -51,21 +52,7 @@ def true_axis_in_sensor0(b, gt) -> tuple[np.ndarray, np.ndarray] | None:
     return a, c - a * c[0] / a[0]
 
 
-PRESETS = ("usb", "power", "rope", "wire", "tube")
 SPEEDS_M_S = (0.025, 0.05, 0.10)
-
-
-def tree_text(preset: str, speed: float, distance: float, theta_min_deg: float,
-              shear_threshold_mm: float) -> str:
-    """trees/follow_while_holding.yaml with the preset, speed, distance, both skills'
-    gripping-angle floor and the follow's shear threshold replaced."""
-    return (TREES / "follow_while_holding.yaml").read_text().replace(
-        "speed: 0.05", f"speed: {speed}").replace("distance: 0.5", f"distance: {distance}").replace(
-        "preset: usb", f"preset: {preset}").replace(
-        "- skill: ParallelToV", f"- skill: ParallelToV\n      params: {{theta_min_deg: {theta_min_deg}}}"
-    ).replace("speed_m_s: $constants.speed,",
-              f"speed_m_s: $constants.speed, theta_min_deg: {theta_min_deg}, "
-              f"shear_threshold_mm: {shear_threshold_mm},")
 
 
 def measure(preset: str, speed: float, distance: float, seed: int, tactile: str = "gelsight",
@@ -93,7 +80,7 @@ def measure(preset: str, speed: float, distance: float, seed: int, tactile: str 
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "fwh.yaml"
-        path.write_text(tree_text(preset, speed, distance, theta_min_deg, shear_threshold_mm))
+        path.write_text(follow_tree_text(preset, speed, distance, theta_min_deg, shear_threshold_mm))
         ep = run_tree(path, seed=seed, tactile=tactile, max_sim_s=60.0, hook=hook)
     by_name = {n.name: n for n in ep.root.iterate()}
     v, f = by_name.get("ParallelToV"), by_name.get("FollowWhileHolding")

@@ -314,6 +314,11 @@ class ParallelToV(ControlledSkill):
         self.up = ctl.up_w()
         self.h = float(-V_POINT_IN_TIP[1])  # bottom point below the gel centre, m
         self.centre = centre
+        prm = self.params
+        #: the gripping-angle range, the no-contact angle (rad) and the opening rate (rad/s)
+        self.theta_range = (np.deg2rad(prm["theta_min_deg"]), np.deg2rad(prm["theta_max_deg"]))
+        self.default_theta = np.deg2rad(prm["default_theta_deg"])
+        self.rate_rad_s = np.deg2rad(prm["rate_deg_s"])
         self.theta = 0.0
         self.last_good: float | None = None
         self.bad_run = 0
@@ -362,8 +367,8 @@ class ParallelToV(ControlledSkill):
         sensing = ctl.tactile_seen_contact
         if self.final is not None:
             return self._settle(r, now)
-        th_min = np.deg2rad(prm["theta_min_deg"])
-        goal = np.deg2rad(prm["theta_max_deg"]) if sensing else np.deg2rad(prm["default_theta_deg"])
+        th_min = self.theta_range[0]
+        goal = self.theta_range[1] if sensing else self.default_theta
         good = None
         if sensing and r is not None and r.new:
             # the paper: "increased until any tactile sensor loses contact with the DLO" (a
@@ -380,7 +385,7 @@ class ParallelToV(ControlledSkill):
                         and self._bottoms_gap_m(self.theta) <= 1e-4 and self.theta >= th_min):
                     return self._finish(self.last_good)
         self.trace.append((now, self.theta, self._bottoms_gap_m(self.theta), good))
-        self.theta = min(goal, self.theta + np.deg2rad(prm["rate_deg_s"]) * dt)
+        self.theta = min(goal, self.theta + self.rate_rad_s * dt)
         self._command(self.theta, max(0.0, 1.0 - self.elapsed_s() / 0.5))
         if self.theta >= goal - 1e-9 and self.elapsed_s() > 0.5:
             return self._finish(self.theta if not sensing or self.last_good is None
@@ -389,8 +394,7 @@ class ParallelToV(ControlledSkill):
 
     def _finish(self, theta: float) -> Status:
         """Go back to ``theta`` and wait for a frame captured there (``_settle``)."""
-        theta = float(np.clip(theta, np.deg2rad(self.params["theta_min_deg"]),
-                              np.deg2rad(self.params["theta_max_deg"])))
+        theta = float(np.clip(theta, *self.theta_range))
         self.ctl.v_force_point = V_POINT_IN_TIP.copy()
         self.final = theta
         self.t_final = self.backend.time_s()

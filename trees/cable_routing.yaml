@@ -14,6 +14,16 @@ data:
     leave_clip_b: [0, 1, 0.15]       # the second follow, away from clip_b along its slot
   constants:
     speed: 0.05
+    # the V of both ParallelToVs and both follows: 30-100 deg between the gels, twice the
+    # paper's 15-50 deg, the opening this demo's place and seat check were measured with
+    # (until session 12 the controller turned each tip by theta). In the paper's V the light
+    # rope is sensed better but is dragged out of the clip or not seated more often: 89
+    # against 94 / 100 (docs/skills.md, session 12)
+    v_min_deg: 30.0
+    v_max_deg: 100.0
+    v_default_deg: 60.0      # ParallelToV without tactile contact
+    v_open_rate_deg_s: 40.0  # ParallelToV's opening
+    v_adapt_rate_deg_s: 20.0 # FollowWhileHolding's shear / contact rule
 # The episode distribution of `routing sweep` (paper Sec. IV: several DLOs, curved initial
 # shapes, clamp and clip placed by hand within a few cm and degrees, an imprecise grasp
 # guess). The layout is known to the controller (the grasp guess, the follow target and
@@ -56,21 +66,17 @@ tree:
   sequence:
     - skill: RobustGrasp
       params: {point_m: $points.grasp_guess}
-    # The V here opens 30-100 deg between the gels: twice the paper's 15-50 deg, the opening
-    # this demo's place and seat check were measured with (until session 12 the controller
-    # turned each tip by theta). In the paper's V the light rope is sensed better but is
-    # dragged out of the clip or not seated more often: 89 against 94 / 100 (docs/skills.md,
-    # session 12)
     - skill: ParallelToV
-      params: {theta_min_deg: 30.0, theta_max_deg: 100.0, default_theta_deg: 60.0, rate_deg_s: 40.0}
+      params: {theta_min_deg: $constants.v_min_deg, theta_max_deg: $constants.v_max_deg,
+               default_theta_deg: $constants.v_default_deg, rate_deg_s: $constants.v_open_rate_deg_s}
     - skill: FollowWhileHolding
       name: follow_to_position
       # close_below_mm 0: the V does not close on a low cable here (FollowWhileHolding's
       # default 7 mm): over the 100 episodes it gave the same 93 / 100, rope 80 then ending
       # out of the grasp with the tree's SUCCESS (docs/experiments.md, session 9)
       params: {direction: [0, 1, 0], speed_m_s: $constants.speed, target_m: $points.follow_to,
-               close_below_mm: 0.0, theta_min_deg: 30.0, theta_max_deg: 100.0,
-               theta_rate_deg_s: 20.0}
+               close_below_mm: 0.0, theta_min_deg: $constants.v_min_deg,
+               theta_max_deg: $constants.v_max_deg, theta_rate_deg_s: $constants.v_adapt_rate_deg_s}
     - skill: VToParallel
       params: {narrow_deg: 30.0}
       # narrow the V to 30 deg before closing: the walls lift a rope followed at a wider
@@ -87,9 +93,10 @@ tree:
       # pulled into the clip taut (3 cm / 0.3 N left ropes 11 and 83 on top; session 7)
     - skill: ParallelToV
       name: back_to_v
-      params: {theta_min_deg: 30.0, theta_max_deg: 100.0, default_theta_deg: 60.0, rate_deg_s: 40.0}
+      params: {theta_min_deg: $constants.v_min_deg, theta_max_deg: $constants.v_max_deg,
+               default_theta_deg: $constants.v_default_deg, rate_deg_s: $constants.v_open_rate_deg_s}
     - skill: FollowWhileHolding
       name: follow_second_direction
       params: {direction: $vectors.leave_clip_b, speed_m_s: $constants.speed, distance_m: 0.2,
-               close_below_mm: 0.0, theta_min_deg: 30.0, theta_max_deg: 100.0,
-               theta_rate_deg_s: 20.0}
+               close_below_mm: 0.0, theta_min_deg: $constants.v_min_deg,
+               theta_max_deg: $constants.v_max_deg, theta_rate_deg_s: $constants.v_adapt_rate_deg_s}

@@ -18,6 +18,36 @@ compose()  # the "sim" backend and the skills, also for the examples that use th
 TREES = Path(__file__).resolve().parents[2] / "trees"
 
 
+def routing_v_params() -> tuple[dict[str, float], dict[str, float]]:
+    """The routing demo's V (trees/cable_routing.yaml ``data.constants``: 30-100 deg between
+    the gels): (ParallelToV params, FollowWhileHolding params)."""
+    import yaml
+
+    c = yaml.safe_load((TREES / "cable_routing.yaml").read_text())["data"]["constants"]
+    v = {"theta_min_deg": c["v_min_deg"], "theta_max_deg": c["v_max_deg"]}
+    return ({**v, "default_theta_deg": c["v_default_deg"], "rate_deg_s": c["v_open_rate_deg_s"]},
+            {**v, "theta_rate_deg_s": c["v_adapt_rate_deg_s"]})
+
+
+def follow_tree_text(preset: str = "usb", speed: float = 0.05, distance: float = 0.5,
+                     theta_min_deg: float | None = None,
+                     shear_threshold_mm: float | None = None) -> str:
+    """trees/follow_while_holding.yaml with the preset, speed and distance replaced and,
+    when given, both skills' gripping-angle floor and the follow's shear threshold set."""
+    text = (TREES / "follow_while_holding.yaml").read_text().replace(
+        "speed: 0.05", f"speed: {speed}").replace("distance: 0.5", f"distance: {distance}").replace(
+        "preset: usb", f"preset: {preset}")
+    if theta_min_deg is not None:
+        text = text.replace("- skill: ParallelToV",
+                            f"- skill: ParallelToV\n      params: {{theta_min_deg: {theta_min_deg}}}")
+    extra = [f"{k}: {v}" for k, v in (("theta_min_deg", theta_min_deg),
+                                      ("shear_threshold_mm", shear_threshold_mm)) if v is not None]
+    if extra:
+        text = text.replace("speed_m_s: $constants.speed,",
+                            "speed_m_s: $constants.speed, " + ", ".join(extra) + ",")
+    return text
+
+
 @dataclass
 class Episode:
     status: Status

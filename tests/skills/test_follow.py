@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
-from tests.skills.simtree import TREES, followed_m, run_tree
+from tests.skills.simtree import TREES, follow_tree_text, followed_m, routing_v_params, run_tree
 
 
 @pytest.mark.parametrize("speed", [0.05, 0.10])
@@ -95,11 +95,12 @@ def _wire_dlos_trial(tmp_path, close_below_mm: float):
     doc, _ = cell.make(0)
     node = next(n for n in doc["tree"]["sequence"] if n.get("skill") == "FollowWhileHolding")
     node["params"]["close_below_mm"] = close_below_mm
-    # the V as wide as the controller held it before session 12 (each tip turned by theta)
-    node["params"].update(theta_min_deg=30.0, theta_max_deg=100.0, theta_rate_deg_s=20.0)
+    # the routing demo's V, as wide as the controller held it before session 12 (each tip
+    # turned by theta)
+    v_params, follow_params = routing_v_params()
+    node["params"].update(follow_params)
     v = next(n for n in doc["tree"]["sequence"] if n.get("skill") == "ParallelToV")
-    v.setdefault("params", {}).update(theta_min_deg=30.0, theta_max_deg=100.0,
-                                      default_theta_deg=60.0, rate_deg_s=40.0)
+    v.setdefault("params", {}).update(v_params)
     path = tmp_path / f"wire_{close_below_mm:g}.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return run_tree(path, seed=0, max_sim_s=60.0)
@@ -131,12 +132,7 @@ def test_the_v_closes_when_the_sensed_cable_nears_the_gels_bottom(close_below_mm
 def _rope_follow(tmp_path, theta_min_deg: float, shear_threshold_mm: float):
     """follow_while_holding.yaml on the 3 mm rope, 0.15 m at 0.05 m/s, seed 0, with the
     gripping-angle floor of ParallelToV and FollowWhileHolding and the shear threshold set."""
-    text = (TREES / "follow_while_holding.yaml").read_text().replace(
-        "distance: 0.5", "distance: 0.15").replace("preset: usb", "preset: rope").replace(
-        "- skill: ParallelToV", f"- skill: ParallelToV\n      params: {{theta_min_deg: {theta_min_deg}}}"
-    ).replace("speed_m_s: $constants.speed,",
-              f"speed_m_s: $constants.speed, theta_min_deg: {theta_min_deg}, "
-              f"shear_threshold_mm: {shear_threshold_mm},")
+    text = follow_tree_text("rope", 0.05, 0.15, theta_min_deg, shear_threshold_mm)
     assert text.count(f"theta_min_deg: {theta_min_deg}") == 2
     path = tmp_path / f"rope_{theta_min_deg:g}.yaml"
     path.write_text(text)

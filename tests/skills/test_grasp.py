@@ -7,7 +7,7 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from tests.skills.simtree import run_tree
+from tests.skills.simtree import routing_v_params, run_tree
 
 SCENE = """
 scene:
@@ -162,11 +162,6 @@ def test_parallel_to_v_angle_is_within_the_paper_range_and_is_the_angle_between_
     assert abs(np.rad2deg(controller_for(b).grip_angle_rad()) - between_gels_deg) < 4.5
 
 
-#: The V of trees/cable_routing.yaml's ParallelToVs: 30-100 deg between the gels, as wide as
-#: the controller held the paper's 15-50 deg before session 12 (it turned each tip by theta).
-ROUTING_V = "{theta_min_deg: 30.0, theta_max_deg: 100.0, default_theta_deg: 60.0, rate_deg_s: 40.0}"
-
-
 ROPE_AT_THE_EDGE = """
 scene:
   cable: {preset: rope, length_m: 1.0}
@@ -194,7 +189,7 @@ def test_robust_grasp_recentres_a_cable_caught_by_the_gels_edge(tmp_path, recent
     the gel centres (ground truth; sensed 8.3 mm). Re-centred (open, move by the sensed
     offset, close again) it lies 0.3 mm from them, and the V forms around it at the floor
     and holds it; without the re-centring the V opens wide above it and it leaves the pads.
-    With the routing demo's V (`ROUTING_V`: 30-100 deg between the gels, the opening the
+    With the routing demo's V (`routing_v_params`: 30-100 deg between the gels, the opening the
     controller gave before session 12). In the paper's narrower V (15-50 deg) the rope
     caught at the edge stays between the pads without the re-centring too."""
     path = tmp_path / "edge.yaml"
@@ -202,7 +197,7 @@ def test_robust_grasp_recentres_a_cable_caught_by_the_gels_edge(tmp_path, recent
                     "    - skill: RobustGrasp\n"
                     f"      params: {{point_m: [0.40, -0.41, 0.051], recentre_mm: {recentre_mm}}}\n"
                     "    - skill: ParallelToV\n"
-                    f"      params: {ROUTING_V}\n")
+                    f"      params: {routing_v_params()[0]}\n")
     after_grasp: list[float] = []
 
     def hook(b, gt, leaf):
